@@ -1,0 +1,87 @@
+#pragma once
+/// \file The acceleration structures: the quad-BVH (Qbvh, 4 children tested at once in
+/// SSE lanes) and the binary BVH (Bvh2, the baseline), both from one binned-SAH builder.
+
+#include <quadvis/mesh.hpp>
+#include <quadvis/tracer.hpp>
+
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace quadvis {
+
+/// Which traversal kernels run. `scalar` is the reference (plain loops over 4 lanes);
+/// `sse41` the SSE4.1 kernels. The default is the best this CPU runs, overridden by the
+/// environment variable QUADVIS_ISA=scalar|sse41 so tests and users can force a path.
+enum class Isa { scalar, sse41 };
+const char* isa_name(Isa isa);
+/// Every path this build has and this CPU can run, reference first.
+std::vector<Isa> available_isas();
+/// QUADVIS_ISA if set (throws InputError on an unknown or unavailable value), else the best.
+Isa default_isa();
+
+struct BuildOptions {
+  unsigned max_leaf_size = 4;  ///< triangles per leaf at most (1..16)
+  unsigned bins = 16;          ///< SAH bins per axis
+};
+
+/// The shape of a built tree, for `info` and the benchmark.
+struct BvhStats {
+  double build_ms = 0;
+  std::size_t triangles = 0;      ///< triangles in the tree (zero-area ones excluded)
+  std::size_t inner_nodes = 0;
+  std::size_t leaves = 0;
+  std::size_t max_leaf_depth = 0; ///< root = depth 0
+  double mean_leaf_depth = 0;
+  double mean_leaf_size = 0;      ///< triangles per leaf
+  double sah_cost = 0;            ///< SAH with traversal cost 1 per node visit, 1 per triangle test
+  std::size_t node_bytes = 0;
+  std::size_t triangle_bytes = 0;
+  double bytes_per_triangle() const {
+    return triangles ? double(node_bytes + triangle_bytes) / double(triangles) : 0.0;
+  }
+};
+
+/// Binary BVH: 32-byte nodes, scalar traversal. The baseline the quad-BVH is measured against.
+/// The mesh must outlive the tracer (the skip rule reads its triangles).
+class Bvh2 final : public Tracer {
+public:
+  static std::unique_ptr<Bvh2> build(const Mesh& mesh, const BuildOptions& options = {});
+  ~Bvh2() override;
+  void occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
+  void intersect(std::span<const Ray> rays, std::span<Hit> out) const override;
+  using Tracer::intersect;
+  using Tracer::occluded;
+  std::string name() const override { return "bvh2"; }
+  const BvhStats& stats() const;
+
+  struct Impl;
+private:
+  explicit Bvh2(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Quad-BVH: 128-byte nodes holding 4 child boxes as SIMD lanes, leaves of up to 4
+/// triangles pre-packed for the 4-wide watertight test. The mesh must outlive the tracer.
+class Qbvh final : public Tracer {
+public:
+  static std::unique_ptr<Qbvh> build(const Mesh& mesh, const BuildOptions& options = {},
+                                     Isa isa = default_isa());
+  ~Qbvh() override;
+  using Tracer::intersect;
+  using Tracer::occluded;
+  void occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
+  void intersect(std::span<const Ray> rays, std::span<Hit> out) const override;
+  std::string name() const override;
+  const BvhStats& stats() const;
+  Isa isa() const;
+
+  struct Impl;
+private:
+  explicit Qbvh(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace quadvis

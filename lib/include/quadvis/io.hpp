@@ -1,0 +1,73 @@
+#pragma once
+/// \file Reading meshes and writing results. Implemented in lib/src/io, the only place
+/// OpenMesh and VTK types appear; this header shows none of them.
+
+#include <quadvis/mesh.hpp>
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace quadvis::io {
+
+/// Mesh file formats we read, by extension (case-insensitive): .obj .off .ply .stl .om
+bool is_mesh_extension(const std::filesystem::path& path);
+
+/// Reads every vertex and every face the file holds (no face dropped, see SPEC.md), then
+/// fills mesh.diagnostics. Throws InputError "<file>: <problem>" for a missing/unreadable
+/// file, unknown extension, truncated or malformed file, non-finite coordinates, face index
+/// out of range, or an empty mesh (no faces).
+Mesh read_mesh(const std::filesystem::path& path);
+
+/// Cells of one kind in VTK's offsets/connectivity form: cell k is
+/// indices[offsets[k] .. offsets[k+1]).
+struct CellArray {
+  std::vector<std::uint32_t> offsets{0};
+  std::vector<std::uint32_t> indices;
+  std::size_t size() const { return offsets.size() - 1; }
+  void add(std::initializer_list<std::uint32_t> cell);
+};
+
+/// A named array with 1 or 3 components, stored flat (tuple-major).
+struct DataArray {
+  std::string name;
+  int components = 1;
+  std::variant<std::vector<float>, std::vector<std::int32_t>, std::vector<std::uint8_t>> values;
+  std::size_t tuples() const;
+};
+
+/// Metadata written as VTK field data (tool version, options used).
+struct FieldEntry {
+  std::string name;
+  std::variant<std::string, double> value;
+};
+
+/// What a .vtp file holds, in our own types.
+struct PolyData {
+  std::vector<Vec3f> points;
+  CellArray verts, lines, polys;
+  std::vector<DataArray> point_data, cell_data;
+  std::vector<FieldEntry> field_data;
+};
+
+/// The mesh's points and its original polygons (not the tracing triangles).
+PolyData to_polydata(const Mesh& mesh);
+
+/// Writes XML PolyData, binary appended, zlib compressed, through VTK's writer, to a
+/// temporary file beside `path`, renamed into place on success. Throws InputError when the
+/// folder does not exist, RunError when writing fails (no file is left behind).
+void write_vtp(const std::filesystem::path& path, const PolyData& data);
+
+/// Reads a .vtp back through VTK's reader (tests, and `render` of a result). Throws InputError.
+PolyData read_vtp(const std::filesystem::path& path);
+
+/// Runs write(tmp) for a temporary path in path's folder, then renames tmp to path.
+/// On any exception the temporary file is removed and the exception propagates; an existing
+/// file at `path` is untouched until the rename. Throws InputError when the folder is missing.
+void write_atomically(const std::filesystem::path& path,
+                      const std::function<void(const std::filesystem::path& tmp)>& write);
+
+}  // namespace quadvis::io

@@ -1,0 +1,42 @@
+#pragma once
+// Binned SAH top-down build of a binary BVH (Wald, "On fast construction of SAH-based
+// bounding volume hierarchies", 2007). The builder sees only boxes and centroids, never a
+// mesh. Parallel with TBB over subtrees and over binning of large ranges; deterministic:
+// every decision depends only on the input, and node indices are assigned in depth-first
+// order after the build, so any thread count gives the same tree.
+
+#include <quadvis/bvh.hpp>
+#include <quadvis/vec3.hpp>
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace quadvis::bvh {
+
+/// A binary node, 32 bytes. Inner (count == 0): children are this + 1 and `index`.
+/// Leaf (count > 0): primitives prim_index[index .. index + count).
+struct BinaryNode {
+  Aabb bounds;              // 24 B
+  std::uint32_t index = 0;  //  4 B
+  std::uint32_t count = 0;  //  4 B
+  bool leaf() const { return count != 0; }
+};
+static_assert(sizeof(BinaryNode) == 32);
+
+struct BinaryBvh {
+  std::vector<BinaryNode> nodes;           ///< depth-first order; nodes[0] is the root
+  std::vector<std::uint32_t> prim_index;   ///< leaf order → input primitive
+};
+
+/// Builds over primitives i with boxes[i], centroids[i]. Leaves hold at most
+/// options.max_leaf_size primitives. Below depth kMaxBinaryDepth - 32 the SAH chooses; past it
+/// the range is split at its median, so the depth never exceeds kMaxBinaryDepth.
+BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
+                           const BuildOptions& options);
+
+/// Traversal cost of one node visit and of one triangle test in the SAH (both 1).
+inline constexpr double kSahNodeCost = 1.0;
+inline constexpr double kSahTriangleCost = 1.0;
+
+}  // namespace quadvis::bvh

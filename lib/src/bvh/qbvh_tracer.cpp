@@ -1,0 +1,119 @@
+#include "bvh/collapse_to_wide.hpp"
+#include "bvh/primitives.hpp"
+
+#include <quadvis/bvh.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <stdexcept>
+
+namespace quadvis {
+
+struct Qbvh::Impl {
+  bvh::WideBvh4 tree;
+  bvh::QbvhView view;
+  const bvh::KernelTable* kernels = nullptr;
+  Isa isa = Isa::scalar;
+  BvhStats stats;
+};
+
+namespace {
+
+BvhStats wide_stats(const bvh::WideBvh4& tree, std::size_t triangles) {
+  BvhStats s;
+  s.triangles = triangles;
+  s.node_bytes = tree.nodes.size() * sizeof(bvh::WideNode4);
+  s.triangle_bytes = tree.blocks.size() * sizeof(bvh::Tri4);
+  if (tree.nodes.empty()) return s;
+  float root_area = 0;
+  {
+    Aabb root;
+    const bvh::WideNode4& r = tree.nodes[0];
+    for (int i = 0; i < 4; ++i)
+      if (r.child[i] != bvh::kEmptySlot) {
+        root.extend(Vec3f{r.lo_x[i], r.lo_y[i], r.lo_z[i]});
+        root.extend(Vec3f{r.hi_x[i], r.hi_y[i], r.hi_z[i]});
+      }
+    root_area = root.half_area();
+  }
+  const double inv_root = 1.0 / std::max(double(root_area), 1e-300);
+  std::vector<std::pair<std::uint32_t, std::size_t>> stack{{0u, 0u}};
+  double depth_sum = 0;
+  s.sah_cost = bvh::kSahNodeCost;  // the root is always visited
+  while (!stack.empty()) {
+    const auto [index, depth] = stack.back();
+    stack.pop_back();
+    ++s.inner_nodes;
+    const bvh::WideNode4& n = tree.nodes[index];
+    for (int i = 0; i < 4; ++i) {
+      if (n.child[i] == bvh::kEmptySlot) continue;
+      Aabb b;
+      b.extend(Vec3f{n.lo_x[i], n.lo_y[i], n.lo_z[i]});
+      b.extend(Vec3f{n.hi_x[i], n.hi_y[i], n.hi_z[i]});
+      const double rel = double(b.half_area()) * inv_root;
+      if (n.child[i] & bvh::kLeafBit) {
+        // Real triangles in the leaf: lanes that repeat the block's first triangle don't count.
+        std::size_t count = 0;
+        const bvh::Tri4* block = tree.blocks.data() + (n.child[i] & ~bvh::kLeafBit);
+        for (unsigned k = 0; k < n.blocks[i]; ++k)
+          for (int lane = 0; lane < 4; ++lane) count += (lane == 0 || block[k].id[lane] != block[k].id[0]);
+        ++s.leaves;
+        depth_sum += double(depth + 1);
+        s.max_leaf_depth = std::max(s.max_leaf_depth, depth + 1);
+        s.sah_cost += rel * double(count) * bvh::kSahTriangleCost;
+      } else {
+        s.sah_cost += rel * bvh::kSahNodeCost;
+        stack.push_back({n.child[i], depth + 1});
+      }
+    }
+  }
+  s.mean_leaf_depth = depth_sum / double(s.leaves);
+  s.mean_leaf_size = double(triangles) / double(s.leaves);
+  return s;
+}
+
+const bvh::KernelTable& kernels_for(Isa isa) {
+  switch (isa) {
+    case Isa::scalar: return bvh::kKernelsScalar;
+    case Isa::sse41: return bvh::kKernelsSse41;
+  }
+  throw std::invalid_argument("unknown ISA");
+}
+
+}  // namespace
+
+Qbvh::Qbvh(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Qbvh::~Qbvh() = default;
+
+std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options, Isa isa) {
+  const auto start = std::chrono::steady_clock::now();
+  auto impl = std::make_unique<Impl>();
+  const bvh::Primitives prims = bvh::gather_primitives(mesh);
+  const bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options);
+  impl->tree = bvh::collapse_to_wide(binary, mesh.positions, mesh.triangles, prims.triangle);
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  impl->stats = wide_stats(impl->tree, prims.triangle.size());
+  impl->stats.build_ms = ms;
+  impl->isa = isa;
+  impl->kernels = &kernels_for(isa);
+  impl->view.nodes = impl->tree.nodes.empty() ? nullptr : impl->tree.nodes.data();
+  impl->view.blocks = impl->tree.blocks.data();
+  impl->view.mesh_triangles = mesh.triangles.empty() ? nullptr : mesh.triangles.front().data();
+  return std::unique_ptr<Qbvh>(new Qbvh(std::move(impl)));
+}
+
+void Qbvh::occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const {
+  if (out.size() != rays.size()) throw std::invalid_argument("occluded: output size differs from ray count");
+  impl_->kernels->occluded(impl_->view, rays.data(), out.data(), rays.size());
+}
+
+void Qbvh::intersect(std::span<const Ray> rays, std::span<Hit> out) const {
+  if (out.size() != rays.size()) throw std::invalid_argument("intersect: output size differs from ray count");
+  impl_->kernels->intersect(impl_->view, rays.data(), out.data(), rays.size());
+}
+
+std::string Qbvh::name() const { return std::string("qbvh-") + isa_name(impl_->isa); }
+const BvhStats& Qbvh::stats() const { return impl_->stats; }
+Isa Qbvh::isa() const { return impl_->isa; }
+
+}  // namespace quadvis

@@ -1,0 +1,62 @@
+#pragma once
+// Node and leaf layouts of the quad-BVH. Plain aligned arrays, no intrinsics, so tests and
+// (later) serialisation need no ISA; the kernels load the arrays aligned.
+
+#include <quadvis/ray.hpp>
+
+#include <cstdint>
+
+namespace quadvis::bvh {
+
+/// A 4-wide inner node: the boxes of its four children as SoA lanes, so one SIMD slab
+/// test covers all four. Unused slots hold an empty box (lo = +inf, hi = -inf), which the
+/// sign-selected slab test never hits, so the kernels need no slot count.
+/// Near-to-far order for closest hit comes from the per-lane entry distances that the slab
+/// test computes anyway, so the node stores no ordering data.
+struct alignas(64) WideNode4 {
+  float lo_x[4], hi_x[4];  //  32 B
+  float lo_y[4], hi_y[4];  //  32 B
+  float lo_z[4], hi_z[4];  //  32 B
+  std::uint32_t child[4];  //  16 B  inner: node index; leaf: kLeafBit | first Tri4 block
+  std::uint8_t blocks[4];  //   4 B  leaf: number of Tri4 blocks (0 for inner or empty slots)
+  std::uint8_t pad[12];    //  12 B  total 128 B = two cache lines
+};
+static_assert(sizeof(WideNode4) == 128);
+
+inline constexpr std::uint32_t kLeafBit = 0x80000000u;
+inline constexpr std::uint32_t kEmptySlot = 0xFFFFFFFFu;
+
+/// Four triangles packed for the 4-wide watertight test: vertex coordinates as SoA lanes,
+/// a[axis][lane]. The vertices are stored, not edges, because the watertight test needs
+/// the very same transformed vertex for every triangle sharing it. A leaf whose triangle
+/// count is not a multiple of 4 repeats its block's first triangle (same id) in the unused
+/// lanes: a duplicate hit of the same triangle changes no answer, and no lane mask is needed.
+struct alignas(16) Tri4 {
+  float a[3][4];          //  48 B
+  float b[3][4];          //  48 B
+  float c[3][4];          //  48 B
+  std::uint32_t id[4];    //  16 B  triangle index in the mesh; total 160 B
+};
+static_assert(sizeof(Tri4) == 160);
+
+/// What the kernels trace: plain pointers, so kernel translation units see no std containers.
+struct QbvhView {
+  const WideNode4* nodes = nullptr;   ///< nodes[0] is the root; null for an empty tree
+  const Tri4* blocks = nullptr;
+  const std::uint32_t* mesh_triangles = nullptr;  ///< 3 vertex indices per triangle (skip rule)
+};
+
+/// Traversal stack depth bound: the builder caps the binary depth (see build_binned_sah.hpp),
+/// each wide node pops one entry and pushes at most four.
+inline constexpr int kMaxBinaryDepth = 72;
+inline constexpr int kWideStackSize = 3 * kMaxBinaryDepth + 8;
+
+/// One ISA's kernels, exported by kernels_<isa>.cpp as a plain table of function pointers.
+struct KernelTable {
+  void (*occluded)(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n);
+  void (*intersect)(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n);
+};
+extern const KernelTable kKernelsScalar;
+extern const KernelTable kKernelsSse41;
+
+}  // namespace quadvis::bvh

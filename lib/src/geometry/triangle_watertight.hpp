@@ -1,0 +1,109 @@
+#pragma once
+// Watertight ray/triangle intersection: Woop, Benthin & Wald, "Watertight Ray/Triangle
+// Intersection", JCGT 2(1), 2013. The ray is sheared so that it runs along +z; each vertex
+// is transformed once, the same way for every triangle sharing it, and the 2-D edge
+// functions of a shared edge are then exact negations of each other in floating point —
+// so a ray through an edge or vertex hits at least one of the triangles around it.
+// Edge functions that come out exactly zero are recomputed in double (the paper's fallback).
+// Requires -ffp-contract=off (a fused multiply-add would break the antisymmetry).
+
+#include <quadvis/ray.hpp>
+#include <quadvis/vec3.hpp>
+
+#include <cmath>
+#include <cstdlib>
+
+namespace quadvis::geometry {
+
+/// The per-ray constants of the watertight test.
+struct WatertightRay {
+  int kx = 0, ky = 1, kz = 2;    ///< permuted axes: kz is the dominant direction axis
+  float sx = 0, sy = 0, sz = 0;  ///< shear constants
+  Vec3f origin;
+  float tnear = 0, tfar = 0;
+  bool valid = false;            ///< false for a zero, NaN or infinite direction, or NaN origin
+};
+
+inline WatertightRay prepare_watertight(const Ray& ray) {
+  WatertightRay w;
+  const Vec3f d = ray.dir;
+  const float ax = std::fabs(d.x), ay = std::fabs(d.y), az = std::fabs(d.z);
+  w.kz = (ax > ay) ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
+  w.kx = (w.kz + 1) % 3;
+  w.ky = (w.kx + 1) % 3;
+  // Keep the winding of the sheared triangle independent of the direction's sign.
+  if (d[w.kz] < 0.0f) std::swap(w.kx, w.ky);
+  const float dz = d[w.kz];
+  w.valid = dz != 0.0f && std::isfinite(dz) && std::isfinite(d.x) && std::isfinite(d.y) &&
+            std::isfinite(d.z) && is_finite(ray.origin) && !std::isnan(ray.tnear) &&
+            !std::isnan(ray.tfar) && ray.tnear <= ray.tfar;
+  w.sx = d[w.kx] / dz;
+  w.sy = d[w.ky] / dz;
+  w.sz = 1.0f / dz;
+  w.origin = ray.origin;
+  w.tnear = ray.tnear;
+  w.tfar = ray.tfar;
+  return w;
+}
+
+/// Result of one ray/triangle test: t along the ray, and barycentrics (u → B, v → C).
+struct TriangleHit {
+  float t, u, v;
+};
+
+/// Edge functions recomputed in double from the same float inputs: exact sign (the products
+/// of two floats are exact in double, their difference correctly rounded).
+inline double edge_function_double(float px, float py, float qx, float qy) {
+  return double(qx) * double(py) - double(qy) * double(px);
+}
+
+/// The fallback of the watertight test for a triangle with an edge function that is exactly
+/// zero in float: every edge function recomputed in double from the same sheared float
+/// coordinates (exact sign: products of two floats are exact in double), then t and the
+/// barycentrics in double. Shared by the scalar test and by the lanes of the 4-wide test.
+inline bool watertight_double_fallback(float Ax, float Ay, float Bx, float By, float Cx, float Cy,
+                                       float Az, float Bz, float Cz, float tnear, float tfar,
+                                       TriangleHit& hit) {
+  const double U = edge_function_double(Bx, By, Cx, Cy);
+  const double V = edge_function_double(Cx, Cy, Ax, Ay);
+  const double W = edge_function_double(Ax, Ay, Bx, By);
+  if ((U < 0 || V < 0 || W < 0) && (U > 0 || V > 0 || W > 0)) return false;
+  const double det = U + V + W;
+  if (det == 0.0) return false;
+  const double T = U * Az + V * Bz + W * Cz;
+  // Compare the t that is reported (rounded to float), so a hit at exactly the best t so
+  // far is still accepted and ties are decided by id, as on the float path.
+  const float t = float(T / det);
+  if (!(t >= tnear && t <= tfar)) return false;
+  hit = {t, float(V / det), float(W / det)};
+  return true;
+}
+
+/// Tests one triangle; returns true and fills `hit` when the ray hits it with t in [tnear, tfar].
+/// The 4-wide kernels perform exactly these float operations in this order, lane by lane,
+/// so both paths give the same bits.
+inline bool intersect_watertight(const WatertightRay& r, Vec3f a, Vec3f b, Vec3f c,
+                                 float tfar, TriangleHit& hit) {
+  const Vec3f A = a - r.origin, B = b - r.origin, C = c - r.origin;
+  const float Ax = A[r.kx] - r.sx * A[r.kz], Ay = A[r.ky] - r.sy * A[r.kz];
+  const float Bx = B[r.kx] - r.sx * B[r.kz], By = B[r.ky] - r.sy * B[r.kz];
+  const float Cx = C[r.kx] - r.sx * C[r.kz], Cy = C[r.ky] - r.sy * C[r.kz];
+  const float U = Cx * By - Cy * Bx;
+  const float V = Ax * Cy - Ay * Cx;
+  const float W = Bx * Ay - By * Ax;
+  const float Az = r.sz * A[r.kz], Bz = r.sz * B[r.kz], Cz = r.sz * C[r.kz];
+  if (U == 0.0f || V == 0.0f || W == 0.0f)
+    return watertight_double_fallback(Ax, Ay, Bx, By, Cx, Cy, Az, Bz, Cz, r.tnear, tfar, hit);
+  const bool inside = (U >= 0 && V >= 0 && W >= 0) || (U <= 0 && V <= 0 && W <= 0);
+  if (!inside) return false;
+  const float det = U + V + W;
+  if (det == 0.0f) return false;
+  const float T = U * Az + V * Bz + W * Cz;
+  const float inv_det = 1.0f / det;
+  const float t = T * inv_det;
+  if (!(t >= r.tnear && t <= tfar)) return false;
+  hit = {t, V * inv_det, W * inv_det};
+  return true;
+}
+
+}  // namespace quadvis::geometry

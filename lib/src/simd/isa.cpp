@@ -1,0 +1,36 @@
+#include <quadvis/bvh.hpp>
+#include <quadvis/error.hpp>
+
+#include <cstdlib>
+#include <string>
+
+namespace quadvis {
+
+const char* isa_name(Isa isa) {
+  switch (isa) {
+    case Isa::scalar: return "scalar";
+    case Isa::sse41: return "sse41";
+  }
+  return "?";
+}
+
+std::vector<Isa> available_isas() {
+  std::vector<Isa> isas{Isa::scalar};
+  if (__builtin_cpu_supports("sse4.1")) isas.push_back(Isa::sse41);
+  return isas;
+}
+
+Isa default_isa() {
+  const std::vector<Isa> isas = available_isas();
+  const char* forced = std::getenv("QUADVIS_ISA");
+  if (!forced || !*forced) return isas.back();
+  std::string names;
+  for (Isa isa : isas) {
+    if (isa_name(isa) == std::string(forced)) return isa;
+    names += std::string(names.empty() ? "" : ", ") + isa_name(isa);
+  }
+  throw InputError("QUADVIS_ISA=" + std::string(forced) + ": unknown or not supported here (available: " +
+                   names + ")");
+}
+
+}  // namespace quadvis

@@ -1,0 +1,66 @@
+#pragma once
+// Thin 4-lane float/mask wrappers, one specialisation per ISA tag, so that the traversal
+// loops in bvh/traverse.hpp are written once. Scalar is the reference: plain loops over
+// four lanes, IEEE operations in the same order as the SSE path, so both give the same bits.
+
+#include <cstdint>
+
+namespace quadvis::simd {
+
+struct Scalar {
+  static constexpr int width = 4;
+};
+struct Sse41 {
+  static constexpr int width = 4;
+};
+
+template <class Isa>
+struct VFloat4;
+
+template <>
+struct VFloat4<Scalar> {
+  float v[4];
+  static VFloat4 load(const float* p) { return {{p[0], p[1], p[2], p[3]}}; }
+  static VFloat4 broadcast(float x) { return {{x, x, x, x}}; }
+  float operator[](int i) const { return v[i]; }
+  void store(float* p) const {
+    for (int i = 0; i < 4; ++i) p[i] = v[i];
+  }
+#define QUADVIS_SCALAR_BINOP(op)                                 \
+  friend VFloat4 operator op(VFloat4 a, VFloat4 b) {             \
+    VFloat4 r;                                                   \
+    for (int i = 0; i < 4; ++i) r.v[i] = a.v[i] op b.v[i];       \
+    return r;                                                    \
+  }
+  QUADVIS_SCALAR_BINOP(+)
+  QUADVIS_SCALAR_BINOP(-)
+  QUADVIS_SCALAR_BINOP(*)
+  QUADVIS_SCALAR_BINOP(/)
+#undef QUADVIS_SCALAR_BINOP
+  // min/max with SSE's operand semantics: when either is NaN, the second operand is returned.
+  friend VFloat4 vmin(VFloat4 a, VFloat4 b) {
+    VFloat4 r;
+    for (int i = 0; i < 4; ++i) r.v[i] = a.v[i] < b.v[i] ? a.v[i] : b.v[i];
+    return r;
+  }
+  friend VFloat4 vmax(VFloat4 a, VFloat4 b) {
+    VFloat4 r;
+    for (int i = 0; i < 4; ++i) r.v[i] = a.v[i] > b.v[i] ? a.v[i] : b.v[i];
+    return r;
+  }
+  /// Bit i set when the comparison holds in lane i (false for NaN, as in SSE ordered compares).
+#define QUADVIS_SCALAR_CMP(name, op)                              \
+  friend unsigned name(VFloat4 a, VFloat4 b) {                    \
+    unsigned m = 0;                                               \
+    for (int i = 0; i < 4; ++i) m |= unsigned(a.v[i] op b.v[i]) << i; \
+    return m;                                                     \
+  }
+  QUADVIS_SCALAR_CMP(cmp_le, <=)
+  QUADVIS_SCALAR_CMP(cmp_ge, >=)
+  QUADVIS_SCALAR_CMP(cmp_lt, <)
+  QUADVIS_SCALAR_CMP(cmp_gt, >)
+  QUADVIS_SCALAR_CMP(cmp_eq, ==)
+#undef QUADVIS_SCALAR_CMP
+};
+
+}  // namespace quadvis::simd

@@ -1,0 +1,2 @@
+quadvis_add_test(bvh_test bvh_test.cpp)
+quadvis_add_test(bvh_oracle_test bvh_oracle_test.cpp LABELS slow)

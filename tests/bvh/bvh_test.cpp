@@ -1,0 +1,345 @@
+// The quad-BVH and binary BVH: watertightness, edge cases, tree shape, determinism.
+#include "bvh/build_binned_sah.hpp"
+#include "bvh/primitives.hpp"
+#include "support/brute_force.hpp"
+#include "support/meshes.hpp"
+#include "support/rays.hpp"
+#include "support/real_meshes.hpp"
+#include "support/tracers.hpp"
+
+#include <quadvis/error.hpp>
+#include <quadvis/io.hpp>
+#include <quadvis/scenes.hpp>
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+
+namespace quadvis {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+Mesh unit_cube() {
+  return test::make_mesh({{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}},
+                         {{0, 2, 1}, {0, 3, 2}, {4, 5, 6}, {4, 6, 7}, {0, 1, 5}, {0, 5, 4},
+                          {2, 3, 7}, {2, 7, 6}, {1, 2, 6}, {1, 6, 5}, {0, 4, 7}, {0, 7, 3}});
+}
+
+Ray ray(Vec3f o, Vec3f d, float tnear = 0.0f, float tfar = kInf) {
+  Ray r;
+  r.origin = o;
+  r.dir = d;
+  r.tnear = tnear;
+  r.tfar = tfar;
+  return r;
+}
+
+std::size_t count_hits(const Tracer& tracer, const std::vector<Ray>& rays) {
+  std::vector<std::uint8_t> occ(rays.size());
+  tracer.occluded(rays, occ);
+  std::size_t n = 0;
+  for (auto o : occ) n += o;
+  return n;
+}
+
+// Every tracer answers exactly as brute force on a given ray set (hit/miss, triangle, t).
+void expect_same_as_brute_force(const Tracer& tracer, const Mesh& mesh, const std::vector<Ray>& rays) {
+  const test::BruteForceTracer brute(mesh);
+  std::vector<std::uint8_t> occ(rays.size()), occ_ref(rays.size());
+  std::vector<Hit> hit(rays.size()), hit_ref(rays.size());
+  tracer.occluded(rays, occ);
+  tracer.intersect(rays, hit);
+  brute.occluded(rays, occ_ref);
+  brute.intersect(rays, hit_ref);
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    ASSERT_EQ(occ[i], occ_ref[i]) << tracer.name() << " ray " << i;
+    ASSERT_EQ(hit[i].triangle, hit_ref[i].triangle) << tracer.name() << " ray " << i;
+    if (hit[i].hit()) {
+      ASSERT_EQ(hit[i].t, hit_ref[i].t) << tracer.name() << " ray " << i;
+    }
+  }
+}
+
+class EveryTracer : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(EveryTracer, EmptyMeshNeverHits) {
+  const Mesh mesh;
+  const auto tracer = test::make_tracer(GetParam(), mesh);
+  EXPECT_FALSE(tracer->occluded(ray({0, 0, 0}, {0, 0, 1})));
+  EXPECT_FALSE(tracer->intersect(ray({0, 0, 0}, {0, 0, 1})).hit());
+}
+
+TEST_P(EveryTracer, OneTriangleHitAtAnalyticPoint) {
+  const Mesh mesh = test::make_mesh({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, {{0, 1, 2}});
+  const auto tracer = test::make_tracer(GetParam(), mesh);
+  const Hit h = tracer->intersect(ray({0.25f, 0.5f, 2.0f}, {0, 0, -1}));
+  ASSERT_TRUE(h.hit());
+  EXPECT_EQ(h.triangle, 0u);
+  EXPECT_FLOAT_EQ(h.t, 2.0f);
+  EXPECT_FLOAT_EQ(h.u, 0.25f);  // weight of vertex 1 = x
+  EXPECT_FLOAT_EQ(h.v, 0.5f);   // weight of vertex 2 = y
+  EXPECT_FALSE(tracer->occluded(ray({0.25f, 0.5f, 2.0f}, {0, 0, -1}, 0.0f, 1.5f)));   // segment too short
+  EXPECT_TRUE(tracer->occluded(ray({0.25f, 0.5f, 2.0f}, {0, 0, -1}, 0.0f, 2.0f)));    // tfar inclusive
+  EXPECT_FALSE(tracer->occluded(ray({0.25f, 0.5f, 2.0f}, {0, 0, -1}, 2.5f, kInf)));   // tnear past the hit
+  EXPECT_FALSE(tracer->occluded(ray({0.75f, 0.75f, 2.0f}, {0, 0, -1})));              // outside the triangle
+}
+
+TEST_P(EveryTracer, AllDegenerateMeshNeverHits) {
+  // Collinear and coincident vertices: zero area, kept out of every tree.
+  const Mesh mesh = test::make_mesh({{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {1, 1, 1}},
+                                    {{0, 1, 2}, {3, 3, 3}, {0, 0, 1}});
+  const auto tracer = test::make_tracer(GetParam(), mesh);
+  EXPECT_FALSE(tracer->occluded(ray({1, 0, 1}, {0, 0, -1})));
+  EXPECT_FALSE(tracer->occluded(ray({1, -1, 0}, {0, 1, 0})));
+}
+
+TEST_P(EveryTracer, BadRaysMissWithoutCrashing) {
+  const Mesh mesh = unit_cube();
+  const auto tracer = test::make_tracer(GetParam(), mesh);
+  const std::vector<Ray> bad{
+      ray({0.5f, 0.5f, -1}, {0, 0, 1}, 2.0f, 1.0f),    // tnear > tfar
+      ray({kNaN, 0.5f, -1}, {0, 0, 1}),                // NaN origin
+      ray({0.5f, 0.5f, -1}, {0, kNaN, 1}),             // NaN direction
+      ray({0.5f, 0.5f, -1}, {0, 0, 1}, kNaN, kInf),    // NaN tnear
+      ray({0.5f, 0.5f, -1}, {0, 0, 0}),                // zero direction
+      ray({0.5f, 0.5f, -1}, {0, 0, kInf}),             // infinite direction
+  };
+  EXPECT_EQ(count_hits(*tracer, bad), 0u);
+  std::vector<Hit> hits(bad.size());
+  tracer->intersect(bad, hits);
+  for (const Hit& h : hits) EXPECT_FALSE(h.hit());
+}
+
+TEST_P(EveryTracer, AxisAlignedRaysThroughVerticesAndEdgesOfAGridAllHit) {
+  // Rays along -z with two zero direction components (infinite reciprocals), aimed at the
+  // vertices, edge midpoints and cell centres of a plane grid: every one hits at t = 1.
+  const Mesh mesh = scenes::grid_plane(8, 1.0f);
+  const auto tracer = test::make_tracer(GetParam(), mesh);
+  std::vector<Ray> rays;
+  for (int i = 0; i <= 16; ++i)
+    for (int j = 0; j <= 16; ++j) rays.push_back(ray({i / 16.0f, j / 16.0f, 1.0f}, {0, 0, -1}));
+  std::vector<Hit> hits(rays.size());
+  tracer->intersect(rays, hits);
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    ASSERT_TRUE(hits[i].hit()) << "ray " << i << " at " << rays[i].origin.x << "," << rays[i].origin.y;
+    EXPECT_EQ(hits[i].t, 1.0f);
+  }
+  expect_same_as_brute_force(*tracer, mesh, rays);
+}
+
+TEST_P(EveryTracer, RaysInTrianglePlanesAndOnBoxFacesAgreeWithBruteForce) {
+  // Rays lying in the cube's face planes, running along its edges, starting exactly on its
+  // faces (and on the BVH's box faces, which coincide with them), with zero direction components.
+  const Mesh mesh = unit_cube();
+  const auto tracer = test::make_tracer(GetParam(), mesh);
+  std::vector<Ray> rays;
+  const float coords[] = {-0.5f, 0.0f, 0.25f, 0.5f, 1.0f, 1.5f};
+  const Vec3f dirs[] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, 0, -1}, {1, 1, 0}, {1, 0, 1}, {0, 1, 1}};
+  for (float a : coords)
+    for (float b : coords)
+      for (float c : coords)
+        for (Vec3f d : dirs) rays.push_back(ray({a, b, c}, d));
+  expect_same_as_brute_force(*tracer, mesh, rays);
+  // A ray from a point on the face x = 0, into the cube: hits that face at t = 0 and, with the
+  // window past it, the far face at t = 1.
+  EXPECT_EQ(tracer->intersect(ray({0, 0.5f, 0.5f}, {1, 0, 0})).t, 0.0f);
+  EXPECT_EQ(tracer->intersect(ray({0, 0.5f, 0.5f}, {1, 0, 0}, 1e-3f, kInf)).t, 1.0f);
+}
+
+TEST_P(EveryTracer, SkipRuleIgnoresTrianglesAroundTheSourceVertex) {
+  // From every vertex of a flat grid, rays in the upper hemisphere and along the plane never
+  // hit the plane (it is the surface they leave); without the skip rule they hit at t = 0.
+  const Mesh mesh = scenes::grid_plane(6, 1.0f);
+  const auto tracer = test::make_tracer(GetParam(), mesh);
+  std::vector<Ray> rays;
+  std::uint64_t seed = 1;
+  for (std::uint32_t v = 0; v < mesh.positions.size(); ++v)
+    for (int k = 0; k < 16; ++k) {
+      Vec3f d = test::random_direction(seed);
+      d.z = std::fabs(d.z);
+      Ray r = ray(mesh.positions[v], d);
+      r.skip_vertex = v;
+      rays.push_back(r);
+    }
+  EXPECT_EQ(count_hits(*tracer, rays), 0u);
+  for (Ray& r : rays) r.skip_vertex = kInvalid;
+  EXPECT_EQ(count_hits(*tracer, rays), rays.size());
+  // skip_triangle: from a triangle's centroid downwards, only that triangle is skipped.
+  const Mesh two_layers = test::make_mesh({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, -1}, {1, 0, -1}, {0, 1, -1}},
+                                          {{0, 1, 2}, {3, 4, 5}});
+  const auto t2 = test::make_tracer(GetParam(), two_layers);
+  Ray down = ray({0.25f, 0.25f, 0.0f}, {0, 0, -1});
+  down.skip_triangle = 0;
+  const Hit h = t2->intersect(down);
+  EXPECT_EQ(h.triangle, 1u);
+  EXPECT_EQ(h.t, 1.0f);
+}
+
+TEST_P(EveryTracer, ClosedTorusIsWatertightFromOutsideAndInside) {
+  const float R = 1.0f;
+  const Mesh mesh = scenes::torus(R, 0.3f, 96, 48);
+  ASSERT_TRUE(mesh.diagnostics.closed());
+  const auto tracer = test::make_tracer(GetParam(), mesh);
+  const auto outside = test::rays_at_vertices_and_edges(mesh, true, 3);
+  ASSERT_GT(outside.size(), mesh.positions.size());
+  EXPECT_EQ(count_hits(*tracer, outside), outside.size());
+  // From the centre line of the tube, exactly at every vertex and edge midpoint: the ray
+  // leaves the closed surface right there, so it must hit there.
+  std::vector<Vec3f> targets(mesh.positions.begin(), mesh.positions.end());
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) targets.push_back((mesh.positions[t[k]] + mesh.positions[t[(k + 1) % 3]]) * 0.5f);
+  std::vector<Ray> inside;
+  for (const Vec3f& p : targets) {
+    const float u = std::atan2(p.y, p.x);
+    const Vec3f centre{R * std::cos(u), R * std::sin(u), 0.0f};
+    inside.push_back(ray(centre, p - centre));
+  }
+  const auto random_inside = test::rays_from_point({R, 0.0f, 0.0f}, 50'000, 4);
+  inside.insert(inside.end(), random_inside.begin(), random_inside.end());
+  EXPECT_EQ(count_hits(*tracer, inside), inside.size());
+  std::vector<Hit> hits(inside.size());
+  tracer->intersect(inside, hits);
+  std::size_t misses = 0;
+  for (const Hit& h : hits) misses += !h.hit();
+  EXPECT_EQ(misses, 0u);
+  // The targeted ones hit at the surface point they aim at (t = 1, within rounding).
+  for (std::size_t i = 0; i < targets.size(); ++i) ASSERT_NEAR(hits[i].t, 1.0f, 1e-5f) << "ray " << i;
+}
+
+TEST_P(EveryTracer, ClosedRealMeshIsWatertightAtEveryVertexAndEdge) {
+  QUADVIS_REQUIRE_REAL_MESH(path, "armadillo.off");
+  const Mesh mesh = io::read_mesh(path);
+  ASSERT_EQ(mesh.diagnostics.boundary_edges, 0u);
+  const auto tracer = test::make_tracer(GetParam(), mesh);
+  const auto rays = test::rays_at_vertices_and_edges(mesh, true, 5);
+  ASSERT_GT(rays.size(), 90'000u);  // of 26,002 vertices + 78,000 edges, those not on a silhouette
+  EXPECT_EQ(count_hits(*tracer, rays), rays.size());
+  std::vector<Hit> hits(rays.size());
+  tracer->intersect(rays, hits);
+  std::size_t misses = 0;
+  for (const Hit& h : hits) misses += !h.hit();
+  EXPECT_EQ(misses, 0u);
+}
+
+INSTANTIATE_TEST_SUITE_P(Tracers, EveryTracer, ::testing::ValuesIn(test::tracer_names()), [](const auto& info) {
+  std::string n = info.param;
+  for (char& c : n)
+    if (c == '-') c = '_';
+  return n;
+});
+
+TEST(Qbvh, AgreesWithBvh2AndScalarKernelsOnEveryRayOfARealMesh) {
+  QUADVIS_REQUIRE_REAL_MESH(path, "armadillo.off");
+  const Mesh mesh = io::read_mesh(path);
+  auto rays = test::random_rays(mesh, 100'000, 11);
+  const auto more = test::rays_at_vertices_and_edges(mesh, false, 12);
+  rays.insert(rays.end(), more.begin(), more.end());
+  const auto bvh2 = Bvh2::build(mesh);
+  std::vector<Hit> ref(rays.size());
+  bvh2->intersect(rays, ref);
+  std::vector<std::uint8_t> ref_occ(rays.size());
+  bvh2->occluded(rays, ref_occ);
+  for (Isa isa : available_isas()) {
+    const auto q = Qbvh::build(mesh, {}, isa);
+    std::vector<Hit> hits(rays.size());
+    std::vector<std::uint8_t> occ(rays.size());
+    q->intersect(rays, hits);
+    q->occluded(rays, occ);
+    std::size_t diff = 0;
+    for (std::size_t i = 0; i < rays.size(); ++i)
+      diff += occ[i] != ref_occ[i] || hits[i].triangle != ref[i].triangle ||
+              std::memcmp(&hits[i].t, &ref[i].t, sizeof(float)) != 0 ||
+              std::memcmp(&hits[i].u, &ref[i].u, sizeof(float)) != 0;
+    EXPECT_EQ(diff, 0u) << isa_name(isa);
+  }
+}
+
+TEST(Qbvh, IsShallowerAndSmallerThanBvh2) {
+  QUADVIS_REQUIRE_REAL_MESH(path, "armadillo.off");
+  const Mesh mesh = io::read_mesh(path);
+  const auto q = Qbvh::build(mesh);
+  const auto b = Bvh2::build(mesh);
+  const BvhStats& qs = q->stats();
+  const BvhStats& bs = b->stats();
+  EXPECT_EQ(qs.triangles, 52000u);
+  EXPECT_EQ(bs.triangles, 52000u);
+  EXPECT_EQ(qs.leaves, bs.leaves);  // the collapse keeps the binary leaves
+  EXPECT_LE(qs.mean_leaf_size, 4.0);
+  EXPECT_LT(qs.max_leaf_depth, bs.max_leaf_depth * 2 / 3);
+  EXPECT_LT(qs.mean_leaf_depth, bs.mean_leaf_depth * 0.6);
+  EXPECT_LT(qs.inner_nodes * 2, bs.inner_nodes);
+  EXPECT_LT(qs.node_bytes, bs.node_bytes);
+  // Fewer node visits expected per ray, at the same triangle tests.
+  EXPECT_LT(qs.sah_cost, bs.sah_cost);
+}
+
+TEST(Builder, SameTreeForAnyThreadCount) {
+  const Mesh mesh = test::random_soup(200'000, 99);
+  const bvh::Primitives prims = bvh::gather_primitives(mesh);
+  bvh::BinaryBvh one, many;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = bvh::build_binned_sah(prims.boxes, prims.centroids, {});
+  }
+  many = bvh::build_binned_sah(prims.boxes, prims.centroids, {});
+  ASSERT_EQ(one.nodes.size(), many.nodes.size());
+  EXPECT_EQ(std::memcmp(one.nodes.data(), many.nodes.data(), one.nodes.size() * sizeof(bvh::BinaryNode)), 0);
+  EXPECT_EQ(one.prim_index, many.prim_index);
+}
+
+TEST(Builder, LeavesRespectMaxLeafSizeAndCoverEveryPrimitiveOnce) {
+  const Mesh mesh = test::random_soup(5000, 3);
+  const bvh::Primitives prims = bvh::gather_primitives(mesh);
+  for (unsigned leaf : {1u, 2u, 4u, 8u, 16u}) {
+    const bvh::BinaryBvh b = bvh::build_binned_sah(prims.boxes, prims.centroids, {leaf, 16});
+    std::vector<int> seen(prims.boxes.size(), 0);
+    for (const auto& n : b.nodes) {
+      if (!n.leaf()) continue;
+      EXPECT_LE(n.count, leaf);
+      for (std::uint32_t i = n.index; i < n.index + n.count; ++i) ++seen[b.prim_index[i]];
+    }
+    for (int s : seen) ASSERT_EQ(s, 1);
+    // Any leaf size gives the same answers.
+    const auto q = Qbvh::build(mesh, {leaf, 16});
+    expect_same_as_brute_force(*q, mesh, test::random_rays(mesh, 2000, leaf));
+  }
+}
+
+TEST(Builder, CoincidentCentroidsStillSplitIntoSmallLeaves) {
+  // 1000 copies of one triangle: no SAH split exists; the median fallback must still split.
+  std::vector<Vec3f> p;
+  std::vector<Triangle> t;
+  for (std::uint32_t i = 0; i < 1000; ++i) {
+    p.insert(p.end(), {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}});
+    t.push_back({3 * i, 3 * i + 1, 3 * i + 2});
+  }
+  const Mesh mesh = test::make_mesh(p, t);
+  const auto q = Qbvh::build(mesh);
+  EXPECT_EQ(q->stats().triangles, 1000u);
+  EXPECT_LE(q->stats().mean_leaf_size, 4.0);
+  const Hit h = q->intersect(ray({0.2f, 0.2f, 1.0f}, {0, 0, -1}));
+  EXPECT_EQ(h.triangle, 0u);  // ties broken by the lower id
+}
+
+TEST(Isa, EnvironmentForcesThePathAndRejectsUnknownNames) {
+  ::setenv("QUADVIS_ISA", "scalar", 1);
+  EXPECT_EQ(default_isa(), Isa::scalar);
+  ::setenv("QUADVIS_ISA", "avx9000", 1);
+  try {
+    default_isa();
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("QUADVIS_ISA=avx9000"), std::string::npos);
+  }
+  ::unsetenv("QUADVIS_ISA");
+  EXPECT_EQ(default_isa(), available_isas().back());
+}
+
+}  // namespace
+}  // namespace quadvis

@@ -1,0 +1,1 @@
+quadvis_add_test(ao_test ao_test.cpp)

@@ -1,0 +1,173 @@
+// Ambient occlusion against analytic answers. Tolerances come from the estimator's variance:
+// with N cosine-weighted directions, an estimate of a true value p has standard deviation at
+// most sqrt(p(1-p)/N) for independent directions (stratification only lowers it); tests allow
+// 4 of those plus the stated model error of the tessellated scene.
+#include "support/meshes.hpp"
+
+#include <quadvis/ao.hpp>
+#include <quadvis/bvh.hpp>
+#include <quadvis/scenes.hpp>
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+
+namespace quadvis {
+namespace {
+
+double sigma(double p, unsigned n) { return std::sqrt(std::max(p * (1 - p), 0.25 / n) / n); }
+
+// The AO estimate at one point, from the very rays ambient_occlusion traces (for tests that
+// need many samples at a few vertices, not at all of them).
+double ao_at(const Tracer& tracer, const AoRayGenerator& gen, unsigned samples, std::size_t point) {
+  std::vector<Ray> rays(samples);
+  std::vector<std::uint8_t> occ(samples);
+  gen.rays(point, rays);
+  tracer.occluded(rays, occ);
+  unsigned open = 0;
+  for (auto o : occ) open += o == 0;
+  return double(open) / samples;
+}
+
+class AoScale : public ::testing::TestWithParam<float> {};
+
+TEST_P(AoScale, EveryVertexOfAFlatPlaneIsFullyOpen) {
+  Mesh mesh = scenes::grid_plane(40, 1.0f);
+  scenes::transform(mesh, GetParam(), {0.5f * GetParam(), -0.25f * GetParam(), 3.0f * GetParam()});
+  const auto tracer = Qbvh::build(mesh);
+  AoOptions opt;
+  opt.samples = 64;
+  const AoResult r = ambient_occlusion(*tracer, mesh, opt);
+  ASSERT_EQ(r.ao.size(), mesh.positions.size());
+  for (std::size_t v = 0; v < r.ao.size(); ++v) ASSERT_EQ(r.ao[v], 1.0f) << "vertex " << v;
+}
+
+TEST_P(AoScale, EveryVertexOfAClosedConvexMeshIsFullyOpen) {
+  Mesh mesh = scenes::icosphere(4, 1.0f);
+  scenes::transform(mesh, GetParam(), {1.0f * GetParam(), 2.0f * GetParam(), -1.0f * GetParam()});
+  const auto tracer = Qbvh::build(mesh);
+  AoOptions opt;
+  opt.samples = 64;
+  const AoResult r = ambient_occlusion(*tracer, mesh, opt);
+  for (std::size_t v = 0; v < r.ao.size(); ++v) ASSERT_EQ(r.ao[v], 1.0f) << "vertex " << v;
+  opt.per_face = true;
+  const AoResult f = ambient_occlusion(*tracer, mesh, opt);
+  ASSERT_EQ(f.ao.size(), mesh.polygon_count());
+  for (std::size_t p = 0; p < f.ao.size(); ++p) ASSERT_EQ(f.ao[p], 1.0f) << "face " << p;
+}
+
+INSTANTIATE_TEST_SUITE_P(Scales, AoScale, ::testing::Values(1.0f, 1e-3f, 1e4f));
+
+TEST(Ao, BottomOfAWellSeesTheSkyAsRSquaredOverRSquaredPlusHSquared) {
+  for (const auto& [r, h] : {std::pair{1.0f, 1.0f}, {1.0f, 2.0f}, {2.0f, 1.0f}}) {
+    const Mesh mesh = scenes::well(r, h, 128);
+    const auto tracer = Qbvh::build(mesh);
+    AoOptions opt;
+    opt.samples = 16384;
+    const double ao = ao_at(*tracer, AoRayGenerator(mesh, opt), opt.samples, 0);
+    const double expected = double(r) * r / (double(r) * r + double(h) * h);
+    // Model error: the 128-gon's area is r²·(64/π)·sin(π/64) ≈ 0.9996 πr².
+    EXPECT_NEAR(ao, expected, 4 * sigma(expected, opt.samples) + 1e-3) << "r=" << r << " h=" << h;
+  }
+}
+
+// Reference for the floor/wall scene, by quadrature over the cosine-weighted hemisphere
+// (independent of any tracer): the fraction of directions from (d, y, 0) that pass the
+// finite wall x = 0, 0 <= y' <= 1, 0 <= z' <= 1.
+double floor_wall_reference(double d, double y) {
+  const int n = 1000;
+  double open = 0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const double u1 = (i + 0.5) / n, u2 = (j + 0.5) / n;
+      const double r = std::sqrt(u1), phi = 2 * M_PI * u2;
+      const double wx = r * std::cos(phi), wy = r * std::sin(phi), wz = std::sqrt(1 - u1);
+      bool blocked = false;
+      if (wx < 0) {
+        const double t = d / -wx;
+        const double hy = y + t * wy, hz = t * wz;
+        blocked = hy >= 0 && hy <= 1 && hz <= 1;
+      }
+      open += blocked ? 0 : 1;
+    }
+  return open / (double(n) * n);
+}
+
+TEST(Ao, FloorBesideAWallMatchesTheViewFactorAndTendsToOneHalfAtTheFoot) {
+  const unsigned n = 32;
+  const Mesh mesh = scenes::floor_with_wall(n);
+  const auto tracer = Qbvh::build(mesh);
+  AoOptions opt;
+  opt.samples = 8192;
+  opt.normals = NormalSource::area;
+  const AoRayGenerator gen(mesh, opt);
+  // Floor vertices on the +x side at y = 0.5, at distances 1/32, 2/32, 4/32 from the wall.
+  for (int k : {1, 2, 4}) {
+    const Vec3f want{float(k) / n, 0.5f, 0.0f};
+    std::size_t v = mesh.positions.size();
+    for (std::size_t i = 0; i < mesh.positions.size(); ++i)
+      if (mesh.positions[i] == want) v = i;
+    ASSERT_LT(v, mesh.positions.size()) << "no vertex at d=" << want.x;
+    const double expected = floor_wall_reference(want.x, 0.5);
+    EXPECT_NEAR(ao_at(*tracer, gen, opt.samples, v), expected, 4 * sigma(expected, opt.samples) + 2e-3)
+        << "d=" << want.x;
+  }
+  // Nearest the wall, close to the limit of one half.
+  const double near_foot = floor_wall_reference(1.0 / n, 0.5);
+  EXPECT_NEAR(near_foot, 0.5, 0.05);
+}
+
+TEST(Ao, SameBytesForAnyThreadCountAndOnRerun) {
+  const Mesh mesh = scenes::city_block(3);
+  const auto tracer = Qbvh::build(mesh);
+  AoOptions opt;
+  opt.samples = 32;
+  opt.bent_normals = true;
+  AoResult one;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = ambient_occlusion(*tracer, mesh, opt);
+  }
+  const AoResult many = ambient_occlusion(*tracer, mesh, opt);
+  const AoResult again = ambient_occlusion(*tracer, mesh, opt);
+  EXPECT_EQ(one.ao, many.ao);
+  EXPECT_EQ(many.ao, again.ao);
+  ASSERT_EQ(one.bent_normals.size(), many.bent_normals.size());
+  for (std::size_t i = 0; i < one.bent_normals.size(); ++i) ASSERT_EQ(one.bent_normals[i], many.bent_normals[i]);
+  // A different seed gives different estimates somewhere (the seed is used).
+  opt.seed = 2;
+  EXPECT_NE(ambient_occlusion(*tracer, mesh, opt).ao, one.ao);
+}
+
+TEST(Ao, BentNormalPointsAwayFromTheWall) {
+  const Mesh mesh = scenes::floor_with_wall(16);
+  const auto tracer = Qbvh::build(mesh);
+  AoOptions opt;
+  opt.samples = 1024;
+  opt.bent_normals = true;
+  const AoResult res = ambient_occlusion(*tracer, mesh, opt);
+  for (std::size_t v = 0; v < mesh.positions.size(); ++v) {
+    const Vec3f p = mesh.positions[v];
+    if (p.z != 0.0f || p.x <= 0.0f || p.x > 0.2f || p.y < 0.3f || p.y > 0.7f) continue;
+    EXPECT_GT(res.bent_normals[v].x, 0.1f) << "vertex " << v;  // leans away from the wall at x = 0
+    EXPECT_NEAR(length(res.bent_normals[v]), 1.0f, 1e-5f);
+  }
+}
+
+TEST(Ao, DirectionsAreCosineDistributedInTheHemisphere) {
+  // Mean of cos(theta) under a cosine-weighted density is 2/3; all directions above the plane.
+  const Vec3f n = normalize(Vec3f{0.3f, -0.5f, 0.8f});
+  const unsigned samples = 4096;
+  double mean_cos = 0;
+  for (unsigned i = 0; i < samples; ++i) {
+    const Vec3f d = ao_direction(n, i, samples, 5, 17);
+    ASSERT_GT(dot(d, n), 0.0f);
+    ASSERT_NEAR(length(d), 1.0f, 1e-5f);
+    mean_cos += dot(d, n);
+  }
+  EXPECT_NEAR(mean_cos / samples, 2.0 / 3.0, 2e-3);
+}
+
+}  // namespace
+}  // namespace quadvis

@@ -1,0 +1,11 @@
+# The quadvis command-line tool: main.cpp plus one cmd_<name>.cpp per subcommand.
+file(GLOB QUADVIS_CLI_SOURCES CONFIGURE_DEPENDS quadvis/*.cpp)
+add_executable(quadvis ${QUADVIS_CLI_SOURCES})
+target_link_libraries(quadvis PRIVATE quadvis::quadvis CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json quadvis_warnings quadvis_opt)
+install(TARGETS quadvis RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# Generator of the analytic scenes shipped in data/ (see data/README.md).
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/generate_scenes.cpp)
+  add_executable(quadvis_generate_scenes generate_scenes.cpp)
+  target_link_libraries(quadvis_generate_scenes PRIVATE quadvis::quadvis quadvis_warnings quadvis_opt)
+endif()

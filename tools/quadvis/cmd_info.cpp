@@ -1,0 +1,115 @@
+// quadvis info MESH [--json]: counts, import diagnostics, bounds, area, and both trees' shape.
+#include "command.hpp"
+
+#include <quadvis/bvh.hpp>
+#include <quadvis/io.hpp>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+
+#include <memory>
+#include <string>
+
+namespace quadvis::cli {
+namespace {
+
+struct InfoOptions {
+  std::string mesh;
+  bool json = false;
+};
+
+nlohmann::json stats_json(const BvhStats& s) {
+  return {{"build_ms", s.build_ms},
+          {"triangles", s.triangles},
+          {"inner_nodes", s.inner_nodes},
+          {"leaves", s.leaves},
+          {"max_leaf_depth", s.max_leaf_depth},
+          {"mean_leaf_depth", s.mean_leaf_depth},
+          {"mean_leaf_size", s.mean_leaf_size},
+          {"sah_cost", s.sah_cost},
+          {"node_bytes", s.node_bytes},
+          {"triangle_bytes", s.triangle_bytes},
+          {"bytes_per_triangle", s.bytes_per_triangle()}};
+}
+
+int run_info(const InfoOptions& opt) {
+  const Mesh mesh = io::read_mesh(opt.mesh);
+  const MeshDiagnostics& d = mesh.diagnostics;
+  const Aabb box = bounds(mesh);
+  const auto qbvh = Qbvh::build(mesh);
+  const auto bvh2 = Bvh2::build(mesh);
+
+  if (opt.json) {
+    nlohmann::json j{
+        {"file", opt.mesh},
+        {"vertices", mesh.vertex_count()},
+        {"faces", mesh.polygon_count()},
+        {"triangles", mesh.triangle_count()},
+        {"has_normals", !mesh.normals.empty()},
+        {"bounds", {{"min", {box.lo.x, box.lo.y, box.lo.z}}, {"max", {box.hi.x, box.hi.y, box.hi.z}}}},
+        {"diagonal", box.diagonal()},
+        {"surface_area", surface_area(mesh)},
+        {"diagnostics",
+         {{"halfedge_rejected_faces", d.halfedge_rejected_faces},
+          {"non_manifold_edges", d.non_manifold_edges},
+          {"non_manifold_vertices", d.non_manifold_vertices},
+          {"duplicate_faces", d.duplicate_faces},
+          {"repeated_index_faces", d.repeated_index_faces},
+          {"degenerate_triangles", d.degenerate_triangles},
+          {"unreferenced_vertices", d.unreferenced_vertices},
+          {"boundary_edges", d.boundary_edges},
+          {"closed", d.closed()},
+          {"components", d.components}}},
+        {"bvh", {{"qbvh", stats_json(qbvh->stats())}, {"bvh2", stats_json(bvh2->stats())}}},
+        {"kernels", isa_name(qbvh->isa())}};
+    fmt::print("{}\n", j.dump(2));
+    return 0;
+  }
+
+  fmt::print("{}\n", opt.mesh);
+  fmt::print("  vertices            {}\n", mesh.vertex_count());
+  fmt::print("  faces               {} ({} triangles for tracing)\n", mesh.polygon_count(), mesh.triangle_count());
+  fmt::print("  normals             {}\n", mesh.normals.empty() ? "none in file (computed when needed)" : "from file");
+  fmt::print("  bounds              [{:g}, {:g}, {:g}] .. [{:g}, {:g}, {:g}]  (diagonal {:g})\n", box.lo.x, box.lo.y,
+             box.lo.z, box.hi.x, box.hi.y, box.hi.z, box.diagonal());
+  fmt::print("  surface area        {:g}\n", surface_area(mesh));
+  fmt::print("  closed              {}  ({} boundary edges, {} non-manifold edges)\n", d.closed() ? "yes" : "no",
+             d.boundary_edges, d.non_manifold_edges);
+  fmt::print("  components          {}\n", d.components);
+  fmt::print("  non-manifold verts  {}\n", d.non_manifold_vertices);
+  fmt::print("  kept, not halfedge  {}  (faces OpenMesh's halfedge mesh could not hold; traced and written anyway)\n",
+             d.halfedge_rejected_faces);
+  fmt::print("  duplicate faces     {}\n", d.duplicate_faces);
+  fmt::print("  repeated-index      {}\n", d.repeated_index_faces);
+  fmt::print("  zero-area triangles {}  (never hit)\n", d.degenerate_triangles);
+  fmt::print("  unreferenced verts  {}\n", d.unreferenced_vertices);
+  const BvhStats& q = qbvh->stats();
+  const BvhStats& b = bvh2->stats();
+  fmt::print("\n  {:<22}{:>14}{:>14}\n", "tree", fmt::format("qbvh ({})", isa_name(qbvh->isa())), "bvh2");
+  auto row = [](const char* name, const std::string& a, const std::string& c) {
+    fmt::print("  {:<22}{:>14}{:>14}\n", name, a, c);
+  };
+  row("build ms", fmt::format("{:.1f}", q.build_ms), fmt::format("{:.1f}", b.build_ms));
+  row("inner nodes", fmt::format("{}", q.inner_nodes), fmt::format("{}", b.inner_nodes));
+  row("leaves", fmt::format("{}", q.leaves), fmt::format("{}", b.leaves));
+  row("max leaf depth", fmt::format("{}", q.max_leaf_depth), fmt::format("{}", b.max_leaf_depth));
+  row("mean leaf depth", fmt::format("{:.2f}", q.mean_leaf_depth), fmt::format("{:.2f}", b.mean_leaf_depth));
+  row("triangles per leaf", fmt::format("{:.2f}", q.mean_leaf_size), fmt::format("{:.2f}", b.mean_leaf_size));
+  row("SAH cost", fmt::format("{:.2f}", q.sah_cost), fmt::format("{:.2f}", b.sah_cost));
+  row("node bytes", fmt::format("{}", q.node_bytes), fmt::format("{}", b.node_bytes));
+  row("triangle bytes", fmt::format("{}", q.triangle_bytes), fmt::format("{}", b.triangle_bytes));
+  row("bytes per triangle", fmt::format("{:.1f}", q.bytes_per_triangle()), fmt::format("{:.1f}", b.bytes_per_triangle()));
+  return 0;
+}
+
+}  // namespace
+
+void add_info(CLI::App& app, Runner& run) {
+  auto opt = std::make_shared<InfoOptions>();
+  CLI::App* cmd = app.add_subcommand("info", "counts, bounds, import diagnostics and BVH statistics of a mesh");
+  cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om)")->required();
+  cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
+  cmd->callback([opt, &run] { run = [opt] { return run_info(*opt); }; });
+}
+
+}  // namespace quadvis::cli

@@ -1,0 +1,47 @@
+// quadvis: visibility on triangle meshes with a quad-BVH ray tracer.
+#include "command.hpp"
+
+#include <quadvis/error.hpp>
+#include <quadvis/version.hpp>
+
+#include <fmt/core.h>
+
+#include <cstdio>
+#include <exception>
+
+namespace quadvis::cli {
+
+CLI::Option* add_threads_option(CLI::App& cmd, int& threads) {
+  return cmd.add_option("--threads", threads, "worker threads (default: all cores)")
+      ->check(CLI::PositiveNumber.description(""));
+}
+
+}  // namespace quadvis::cli
+
+int main(int argc, char** argv) {
+  using namespace quadvis;
+  CLI::App app{"quadvis: visibility on triangle meshes with a quad-BVH ray tracer"};
+  app.set_version_flag("--version", std::string("quadvis ") + kVersion);
+  app.require_subcommand(1);
+  cli::Runner run;
+  cli::add_info(app, run);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
+    fmt::print(stderr, "quadvis: error: {}\n", e.what());
+    return 2;
+  }
+  try {
+    return run ? run() : 2;
+  } catch (const InputError& e) {
+    fmt::print(stderr, "quadvis: error: {}\n", e.what());
+    return 2;
+  } catch (const RunError& e) {
+    fmt::print(stderr, "quadvis: error: {}\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "quadvis: error: {}\n", e.what());
+    return 1;
+  }
+}
