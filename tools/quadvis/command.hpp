@@ -11,8 +11,13 @@ namespace quadvis::cli {
 using Runner = std::function<int()>;
 
 void add_info(CLI::App& app, Runner& run);
+void add_ao(CLI::App& app, Runner& run);
+void add_los(CLI::App& app, Runner& run);
+void add_visibility(CLI::App& app, Runner& run);
+void add_check(CLI::App& app, Runner& run);
+void add_bench(CLI::App& app, Runner& run);
 
-/// --threads N: 0 is refused; the default is every core. Returns the option for chaining.
+/// --threads N: 0 and negatives are refused (exit 2); the default is every core.
 CLI::Option* add_threads_option(CLI::App& cmd, int& threads);
 
 }  // namespace quadvis::cli

@@ -25,6 +25,11 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   cli::Runner run;
   cli::add_info(app, run);
+  cli::add_ao(app, run);
+  cli::add_los(app, run);
+  cli::add_visibility(app, run);
+  cli::add_check(app, run);
+  cli::add_bench(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

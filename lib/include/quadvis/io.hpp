@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <span>
 #include <string>
 #include <variant>
 #include <vector>
@@ -63,6 +64,14 @@ void write_vtp(const std::filesystem::path& path, const PolyData& data);
 
 /// Reads a .vtp back through VTK's reader (tests, and `render` of a result). Throws InputError.
 PolyData read_vtp(const std::filesystem::path& path);
+
+/// Writes the mesh's points and original polygons as .ply, .obj or .off through OpenMesh,
+/// atomically (write_atomically). When `value` is given (one per vertex, in [0, 1]) it becomes
+/// the grey vertex colour, and in PLY also a float vertex property named `value_name`, so DCC
+/// tools (Blender, MeshLab) can use it. Throws InputError for another extension or a missing
+/// folder, RunError when writing fails.
+void write_mesh(const std::filesystem::path& path, const Mesh& mesh, std::span<const float> value = {},
+                const std::string& value_name = "ambient_occlusion");
 
 /// Runs write(tmp) for a temporary path in path's folder, then renames tmp to path.
 /// On any exception the temporary file is removed and the exception propagates; an existing

@@ -1,0 +1,6 @@
+// quadvis check: not yet written (a stub so the binary links while it is being built).
+#include "command.hpp"
+
+namespace quadvis::cli {
+void add_check(CLI::App&, Runner&) {}
+}  // namespace quadvis::cli
