@@ -4,6 +4,19 @@ add_executable(quadvis ${QUADVIS_CLI_SOURCES})
 target_link_libraries(quadvis PRIVATE quadvis::quadvis CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json quadvis_warnings quadvis_opt)
 install(TARGETS quadvis RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
+# Intel Embree 3, for `quadvis bench` only (an adapter under tools/bench, not in the library).
+if(QUADVIS_WITH_EMBREE)
+  find_package(embree 3 QUIET)
+endif()
+if(embree_FOUND)
+  target_sources(quadvis PRIVATE bench/embree_tracer.cpp)
+  target_link_libraries(quadvis PRIVATE embree)
+  target_compile_definitions(quadvis PRIVATE QUADVIS_HAVE_EMBREE)
+  message(STATUS "quadvis bench: Embree ${embree_VERSION} found")
+else()
+  message(STATUS "quadvis bench: Embree 3 not found (apt-get install libembree-dev); its backend is skipped")
+endif()
+
 # Generator of the analytic scenes shipped in data/ (see data/README.md).
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/generate_scenes.cpp)
   add_executable(quadvis_generate_scenes generate_scenes.cpp)

@@ -269,8 +269,10 @@ TEST(Qbvh, IsShallowerAndSmallerThanBvh2) {
   const BvhStats& bs = b->stats();
   EXPECT_EQ(qs.triangles, 52000u);
   EXPECT_EQ(bs.triangles, 52000u);
-  EXPECT_EQ(qs.leaves, bs.leaves);  // the collapse keeps the binary leaves
+  // The quad-BVH's SAH counts a leaf's cost in 4-wide tests, so its leaves are fuller.
   EXPECT_LE(qs.mean_leaf_size, 4.0);
+  EXPECT_GT(qs.mean_leaf_size, 1.5 * bs.mean_leaf_size);
+  EXPECT_LT(qs.node_bytes + qs.triangle_bytes, bs.node_bytes + bs.triangle_bytes);
   EXPECT_LT(qs.max_leaf_depth, bs.max_leaf_depth * 2 / 3);
   EXPECT_LT(qs.mean_leaf_depth, bs.mean_leaf_depth * 0.6);
   EXPECT_LT(qs.inner_nodes * 2, bs.inner_nodes);
@@ -285,9 +287,9 @@ TEST(Builder, SameTreeForAnyThreadCount) {
   bvh::BinaryBvh one, many;
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-    one = bvh::build_binned_sah(prims.boxes, prims.centroids, {});
+    one = bvh::build_binned_sah(prims.boxes, prims.centroids, {}, 4);
   }
-  many = bvh::build_binned_sah(prims.boxes, prims.centroids, {});
+  many = bvh::build_binned_sah(prims.boxes, prims.centroids, {}, 4);
   ASSERT_EQ(one.nodes.size(), many.nodes.size());
   EXPECT_EQ(std::memcmp(one.nodes.data(), many.nodes.data(), one.nodes.size() * sizeof(bvh::BinaryNode)), 0);
   EXPECT_EQ(one.prim_index, many.prim_index);
@@ -297,7 +299,7 @@ TEST(Builder, LeavesRespectMaxLeafSizeAndCoverEveryPrimitiveOnce) {
   const Mesh mesh = test::random_soup(5000, 3);
   const bvh::Primitives prims = bvh::gather_primitives(mesh);
   for (unsigned leaf : {1u, 2u, 4u, 8u, 16u}) {
-    const bvh::BinaryBvh b = bvh::build_binned_sah(prims.boxes, prims.centroids, {leaf, 16});
+    const bvh::BinaryBvh b = bvh::build_binned_sah(prims.boxes, prims.centroids, {leaf, 16}, 4);
     std::vector<int> seen(prims.boxes.size(), 0);
     for (const auto& n : b.nodes) {
       if (!n.leaf()) continue;

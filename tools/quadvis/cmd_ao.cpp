@@ -1,6 +1,244 @@
-// quadvis ao: not yet written (a stub so the binary links while it is being built).
+// quadvis ao MESH -o OUT: ambient occlusion (and bent normals) per vertex or per face, written
+// as .vtp (ParaView), .ply/.obj/.off (DCC tools: AO as grey vertex colour) or .csv.
+//
+// Everything that can be refused is refused before the mesh is read and the tree built: a typo
+// in the output path must not cost the minutes a large bake takes.
 #include "command.hpp"
+#include "common.hpp"
+
+#include <quadvis/ao.hpp>
+#include <quadvis/error.hpp>
+#include <quadvis/io.hpp>
+#include <quadvis/version.hpp>
+
+#include <fmt/core.h>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <memory>
+#include <string>
+#include <system_error>
+#include <vector>
 
 namespace quadvis::cli {
-void add_ao(CLI::App&, Runner&) {}
+namespace {
+
+namespace fs = std::filesystem;
+
+/// Above this the Hammersley coordinate (i + 0.5) / n, computed in float, no longer tells
+/// neighbouring samples apart (float has 24 bits), and one point's rays alone take gigabytes.
+constexpr long long kMaxSamples = 1LL << 24;
+
+struct AoCliOptions {
+  std::string mesh;
+  std::string output;
+  long long samples = 256;  ///< signed, so that a negative count gets our message, not a parse error
+  double max_distance = std::numeric_limits<double>::infinity();
+  std::uint64_t seed = 1;
+  int threads = 0;
+  bool bent_normals = false;
+  bool per_face = false;
+  std::string normals;  ///< "", "file", "area" or "angle"
+  bool json = false;
+  bool quiet = false;
+};
+
+enum class OutputFormat { vtp, dcc_mesh, csv };
+
+OutputFormat output_format(const std::string& output) {
+  const std::string ext = extension_of(output);
+  if (ext == ".vtp") return OutputFormat::vtp;
+  if (ext == ".ply" || ext == ".obj" || ext == ".off") return OutputFormat::dcc_mesh;
+  if (ext == ".csv") return OutputFormat::csv;
+  throw InputError(output + ": unknown output extension '" + fs::path(output).extension().string() +
+                   "' (expected .vtp .ply .obj .off .csv)");
+}
+
+/// The checks write_atomically makes again at the end, made here before any work.
+void check_output_path(const AoCliOptions& opt) {
+  const fs::path out(opt.output);
+  if (out.filename().empty()) throw InputError(opt.output + ": output path names a folder, not a file");
+  const fs::path folder = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+  std::error_code ec;
+  const fs::file_status status = fs::status(folder, ec);
+  if (!fs::exists(status)) throw InputError(opt.output + ": output folder '" + folder.string() + "' does not exist");
+  if (!fs::is_directory(status)) throw InputError(opt.output + ": '" + folder.string() + "' is not a folder");
+  if (::access(folder.c_str(), W_OK | X_OK) != 0)
+    throw InputError(opt.output + ": output folder '" + folder.string() + "' is not writable");
+  if (fs::is_directory(out, ec)) throw InputError(opt.output + ": is a folder, not a file");
+  // SPEC.md: a run never touches its input.
+  if (fs::exists(out, ec) && fs::equivalent(out, opt.mesh, ec))
+    throw InputError(opt.output + ": is the input mesh; choose another output file");
+}
+
+AoOptions ao_options(const AoCliOptions& opt) {
+  if (opt.samples < 1) throw InputError("--samples must be at least 1, got " + std::to_string(opt.samples));
+  if (opt.samples > kMaxSamples)
+    throw InputError("--samples must be at most " + std::to_string(kMaxSamples) + ", got " + std::to_string(opt.samples));
+  if (!(opt.max_distance > 0)) throw InputError(fmt::format("--max-distance must be positive, got {}", opt.max_distance));
+  // A positive double below float's range would become 0 in the float the tracer uses.
+  if (float(opt.max_distance) == 0.0f) throw InputError(fmt::format("--max-distance {} is too small", opt.max_distance));
+  AoOptions ao;
+  ao.samples = static_cast<unsigned>(opt.samples);
+  ao.max_distance = static_cast<float>(opt.max_distance);
+  ao.seed = opt.seed;
+  ao.per_face = opt.per_face;
+  ao.bent_normals = opt.bent_normals;
+  if (opt.normals == "file") ao.normals = NormalSource::file;
+  if (opt.normals == "area") ao.normals = NormalSource::area;
+  if (opt.normals == "angle") ao.normals = NormalSource::angle;
+  return ao;
+}
+
+/// The normals the rays were cast around, as a word for the output's metadata.
+std::string normals_used(const AoOptions& ao, const Mesh& mesh) {
+  if (ao.per_face) return "face";
+  switch (ao.normals) {
+    case NormalSource::file: return "file";
+    case NormalSource::area: return "area";
+    case NormalSource::angle: return "angle";
+    case NormalSource::automatic: break;
+  }
+  return mesh.normals.empty() ? "area" : "file";
+}
+
+std::vector<float> flatten(const std::vector<Vec3f>& v) {
+  std::vector<float> out;
+  out.reserve(3 * v.size());
+  for (const Vec3f& x : v) out.insert(out.end(), {x.x, x.y, x.z});
+  return out;
+}
+
+void write_vtp(const fs::path& out, const Mesh& mesh, const AoOptions& ao, const AoResult& result) {
+  io::PolyData data = io::to_polydata(mesh);
+  // One tuple per polygon with --per-face: the polys are the only cells, so cell k = polygon k.
+  std::vector<io::DataArray>& arrays = ao.per_face ? data.cell_data : data.point_data;
+  arrays.push_back({"AmbientOcclusion", 1, result.ao});
+  arrays.push_back({"Normals", 3, flatten(result.normals)});
+  if (ao.bent_normals) arrays.push_back({"BentNormal", 3, flatten(result.bent_normals)});
+  data.field_data = {
+      {"samples", double(ao.samples)},
+      // A string: a 64-bit seed does not fit a double, and a rounded seed would not reproduce the bake.
+      {"seed", std::to_string(ao.seed)},
+      {"max_distance", double(ao.max_distance)},  // inf: unlimited
+      {"normals", normals_used(ao, mesh)},
+      {"per_face", ao.per_face ? 1.0 : 0.0},
+      {"quadvis_version", std::string(kVersion)},
+  };
+  io::write_vtp(out, data);
+}
+
+void write_csv(const fs::path& out, const AoOptions& ao, const AoResult& result) {
+  fmt::memory_buffer text;
+  fmt::format_to(std::back_inserter(text), "{}\n", ao.bent_normals ? "id,ao,bent_x,bent_y,bent_z" : "id,ao");
+  // fmt never uses the locale unless asked ('L'): C-locale numbers; %.9g reads back as the same float.
+  for (std::size_t i = 0; i < result.ao.size(); ++i) {
+    if (ao.bent_normals) {
+      const Vec3f& b = result.bent_normals[i];
+      fmt::format_to(std::back_inserter(text), "{},{:.9g},{:.9g},{:.9g},{:.9g}\n", i, result.ao[i], b.x, b.y, b.z);
+    } else {
+      fmt::format_to(std::back_inserter(text), "{},{:.9g}\n", i, result.ao[i]);
+    }
+  }
+  io::write_atomically(out, [&](const fs::path& tmp) {
+    std::ofstream file(tmp, std::ios::binary | std::ios::trunc);
+    file.write(text.data(), static_cast<std::streamsize>(text.size()));
+    file.close();
+    if (!file) throw RunError(out.string() + ": cannot write the CSV file");
+  });
+}
+
+int run_ao(const AoCliOptions& opt) {
+  const OutputFormat format = output_format(opt.output);
+  if (format == OutputFormat::dcc_mesh && opt.per_face)
+    throw InputError(opt.output + ": --per-face results are cell data, which " + extension_of(opt.output) +
+                     " cannot carry as a colour; write .vtp or .csv");
+  if (format == OutputFormat::dcc_mesh && opt.bent_normals)
+    throw InputError(opt.output + ": --bent-normals cannot be written to " + extension_of(opt.output) +
+                     "; write .vtp or .csv");
+  AoOptions ao = ao_options(opt);
+  check_output_path(opt);
+
+  const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
+  const Scene scene = load_scene(opt.mesh);
+  if (!ao.per_face && ao.normals == NormalSource::file && scene.mesh.normals.empty())
+    throw InputError(opt.mesh + ": has no vertex normals for --normals file (use --normals area or angle)");
+
+  Progress progress("ao", opt.quiet);
+  if (progress.enabled()) ao.progress = [&progress](std::uint64_t done, std::uint64_t total) { progress.update(done, total); };
+  const auto trace_start = std::chrono::steady_clock::now();
+  const AoResult result = ambient_occlusion(*scene.bvh, scene.mesh, ao);
+  const double trace_seconds = seconds_since(trace_start);
+  progress.finish();
+
+  switch (format) {
+    case OutputFormat::vtp: write_vtp(opt.output, scene.mesh, ao, result); break;
+    case OutputFormat::dcc_mesh: io::write_mesh(opt.output, scene.mesh, result.ao, "ambient_occlusion"); break;
+    case OutputFormat::csv: write_csv(opt.output, ao, result); break;
+  }
+
+  double sum = 0;  // in index order: the same mean for any thread count
+  for (const float a : result.ao) sum += a;
+  const double mean_ao = result.ao.empty() ? 0.0 : sum / double(result.ao.size());
+  const double mrays = trace_seconds > 0 ? double(result.rays) / trace_seconds * 1e-6 : 0.0;
+  if (opt.json) {
+    const nlohmann::json j{
+        {"mesh", opt.mesh},
+        {"output", opt.output},
+        {"vertices", scene.mesh.vertex_count()},
+        {"faces", scene.mesh.polygon_count()},
+        {"per_face", ao.per_face},
+        {"points", result.ao.size()},
+        {"samples", ao.samples},
+        {"seed", ao.seed},
+        {"max_distance", std::isinf(ao.max_distance) ? nlohmann::json(nullptr) : nlohmann::json(ao.max_distance)},
+        {"normals", normals_used(ao, scene.mesh)},
+        {"threads", limit.threads()},
+        {"rays", result.rays},
+        {"load_seconds", scene.load_seconds},
+        {"build_seconds", scene.build_seconds},
+        {"trace_seconds", trace_seconds},
+        {"mrays_per_second", mrays},
+        {"mean_ao", mean_ao},
+    };
+    fmt::print("{}\n", j.dump(2));
+  } else if (!opt.quiet) {
+    fmt::print("{}: {} {} x {} samples = {} rays in {:.3f} s ({:.2f} Mrays/s, {} threads; tree built in {:.3f} s)\n",
+               opt.mesh, result.ao.size(), ao.per_face ? "faces" : "vertices", ao.samples, result.rays, trace_seconds,
+               mrays, limit.threads(), scene.build_seconds);
+    fmt::print("mean AO {:.4f}, written to {}\n", mean_ao, opt.output);
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_ao(CLI::App& app, Runner& run) {
+  auto opt = std::make_shared<AoCliOptions>();
+  CLI::App* cmd = app.add_subcommand("ao", "bake ambient occlusion (and bent normals) per vertex or per face");
+  cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om)")->required();
+  cmd->add_option("-o,--output", opt->output, "output: .vtp (ParaView), .ply .obj .off (AO as grey vertex colour), .csv")
+      ->required();
+  cmd->add_option("--samples", opt->samples, "cosine-weighted directions per point")->capture_default_str();
+  cmd->add_option("--max-distance", opt->max_distance, "rays travelling this far unblocked see the sky (default: unlimited)");
+  cmd->add_option("--seed", opt->seed, "seed of the per-point rotation of the sample set")->capture_default_str();
+  add_threads_option(*cmd, opt->threads);
+  cmd->add_flag("--bent-normals", opt->bent_normals, "also the mean unoccluded direction (BentNormal)");
+  cmd->add_flag("--per-face", opt->per_face, "one value per face, from its centroid, written as cell data");
+  cmd->add_option("--normals", opt->normals, "vertex normals: file, area or angle (default: file's, else area)")
+      ->check(CLI::IsMember({"file", "area", "angle"}));
+  cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
+  cmd->add_flag("--quiet", opt->quiet, "no progress bar, no summary");
+  cmd->callback([opt, &run] { run = [opt] { return run_ao(*opt); }; });
+}
+
 }  // namespace quadvis::cli

@@ -1,6 +1,326 @@
-// quadvis bench: not yet written (a stub so the binary links while it is being built).
+// quadvis bench MESH…: the same rays through every tracer — build time, memory, tree shape,
+// Mrays/s on one thread and on all — and whether their answers agree.
 #include "command.hpp"
+#include "common.hpp"
+
+#include <quadvis/ao.hpp>
+#include <quadvis/bvh.hpp>
+#include <quadvis/check.hpp>
+#include <quadvis/error.hpp>
+#include <quadvis/io.hpp>
+
+#ifdef QUADVIS_HAVE_EMBREE
+#include "../bench/embree_tracer.hpp"
+#endif
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <fstream>
+#include <functional>
+#include <random>
+#include <sstream>
 
 namespace quadvis::cli {
-void add_bench(CLI::App&, Runner&) {}
+namespace {
+
+struct BenchOptions {
+  std::vector<std::string> meshes;
+  unsigned samples = 64;
+  int threads = 0;
+  unsigned repeat = 3;
+  std::size_t max_rays = 1'000'000;
+  std::size_t cgal_rays = 100'000;
+  std::string json;
+  std::string backends = "qbvh,bvh2,cgal,embree";
+  bool quiet = false;
+};
+
+struct Backend {
+  std::string name;
+  std::unique_ptr<Tracer> tracer;
+  double build_ms = 0;
+  double bytes_per_triangle = -1;
+  long long inner_nodes = -1, max_depth = -1;
+  std::size_t ray_limit = 0;  // 0: all rays
+  // Occluded through a different entry point (Embree's packets); empty: tracer->occluded.
+  std::function<void(std::span<const Ray>, std::span<std::uint8_t>)> occluded;
+};
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// Mrays/s of `trace` over `rays` on one thread (serial) or on all (TBB chunks), median of
+// `repeat` runs; the answers of the last run stay in `out`.
+template <class Out, class Fn>
+double time_trace(std::span<const Ray> rays, std::vector<Out>& out, bool parallel, unsigned repeat, Fn trace) {
+  out.assign(rays.size(), Out{});
+  std::vector<double> mrays;
+  for (unsigned r = 0; r < repeat; ++r) {
+    const auto start = std::chrono::steady_clock::now();
+    if (!parallel) {
+      trace(rays, std::span<Out>(out));
+    } else {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 1024), [&](const auto& range) {
+        trace(rays.subspan(range.begin(), range.size()), std::span<Out>(out).subspan(range.begin(), range.size()));
+      });
+    }
+    mrays.push_back(double(rays.size()) / seconds_since(start) * 1e-6);
+  }
+  return median(mrays);
+}
+
+std::vector<Ray> ao_workload(const Mesh& mesh, unsigned samples, std::size_t max_rays) {
+  AoOptions opt;
+  opt.samples = samples;
+  const AoRayGenerator gen(mesh, opt);
+  // Every k-th vertex so that at most max_rays rays are generated, in vertex order.
+  const std::size_t stride = std::max<std::size_t>(1, (gen.points() * samples + max_rays - 1) / max_rays);
+  std::vector<Ray> rays;
+  std::vector<Ray> batch(samples);
+  for (std::size_t p = 0; p < gen.points(); p += stride) {
+    if (!gen.casts_rays(p)) continue;
+    gen.rays(p, batch);
+    rays.insert(rays.end(), batch.begin(), batch.end());
+  }
+  return rays;
+}
+
+std::vector<Ray> los_workload(const Mesh& mesh, std::size_t n) {
+  // Segments between random points of the bounding box: unoccluded, blocked, inside, around.
+  std::mt19937_64 rng(7);
+  const Aabb b = bounds(mesh);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  auto point = [&] {
+    const Vec3f e = b.extent();
+    return Vec3f{b.lo.x + e.x * u(rng), b.lo.y + e.y * u(rng), b.lo.z + e.z * u(rng)};
+  };
+  std::vector<Ray> rays(n);
+  for (Ray& r : rays) {
+    r.origin = point();
+    r.dir = point() - r.origin;
+    r.tfar = 1.0f;
+  }
+  return rays;
+}
+
+std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, std::size_t cgal_rays,
+                                   std::vector<std::string>& notes) {
+  (void)notes;  // only written when Embree is absent
+  std::vector<Backend> out;
+  std::stringstream ss(list);
+  std::string name;
+  while (std::getline(ss, name, ',')) {
+    if (name == "qbvh") {
+      for (Isa isa : available_isas()) {
+        Backend b;
+        b.name = std::string("qbvh-") + isa_name(isa);
+        auto q = Qbvh::build(mesh, {}, isa);
+        b.build_ms = q->stats().build_ms;
+        b.bytes_per_triangle = q->stats().bytes_per_triangle();
+        b.inner_nodes = (long long)q->stats().inner_nodes;
+        b.max_depth = (long long)q->stats().max_leaf_depth;
+        b.tracer = std::move(q);
+        out.push_back(std::move(b));
+      }
+    } else if (name == "bvh2") {
+      Backend b;
+      b.name = "bvh2";
+      auto t = Bvh2::build(mesh);
+      b.build_ms = t->stats().build_ms;
+      b.bytes_per_triangle = t->stats().bytes_per_triangle();
+      b.inner_nodes = (long long)t->stats().inner_nodes;
+      b.max_depth = (long long)t->stats().max_leaf_depth;
+      b.tracer = std::move(t);
+      out.push_back(std::move(b));
+    } else if (name == "cgal") {
+      Backend b;
+      b.name = "cgal";
+      const auto start = std::chrono::steady_clock::now();
+      b.tracer = check::make_cgal_tracer(mesh);
+      b.build_ms = seconds_since(start) * 1e3;
+      b.ray_limit = cgal_rays;
+      out.push_back(std::move(b));
+    } else if (name == "embree") {
+#ifdef QUADVIS_HAVE_EMBREE
+      auto e = std::make_shared<bench::EmbreeTracer>(mesh);
+      for (int width : {1, 8, 16}) {
+        Backend b;
+        b.name = width == 1 ? "embree" : fmt::format("embree-packet{}", width);
+        b.build_ms = e->build_ms();
+        b.bytes_per_triangle = double(e->memory_bytes()) / double(std::max<std::size_t>(1, mesh.triangle_count()));
+        // The packet variants share the one scene; only their occluded entry point differs.
+        struct Shared final : Tracer {
+          std::shared_ptr<bench::EmbreeTracer> e;
+          void occluded(std::span<const Ray> r, std::span<std::uint8_t> o) const override { e->occluded(r, o); }
+          void intersect(std::span<const Ray> r, std::span<Hit> o) const override { e->intersect(r, o); }
+          std::string name() const override { return "embree"; }
+        };
+        auto s = std::make_unique<Shared>();
+        s->e = e;
+        b.tracer = std::move(s);
+        if (width > 1)
+          b.occluded = [e, width](std::span<const Ray> r, std::span<std::uint8_t> o) { e->occluded_packets(r, o, width); };
+        out.push_back(std::move(b));
+      }
+#else
+      notes.push_back("embree: not found at configure time (apt-get install libembree-dev), skipped");
+#endif
+    } else {
+      throw InputError("--backends: unknown backend '" + name + "' (expected qbvh, bvh2, cgal, embree)");
+    }
+  }
+  return out;
+}
+
+int run_bench(const BenchOptions& opt) {
+  const ThreadLimit limit(opt.threads);
+  nlohmann::json record{{"samples", opt.samples}, {"threads", limit.threads()}, {"repeat", opt.repeat},
+                        {"meshes", nlohmann::json::array()}};
+  int status = 0;
+  for (const std::string& path : opt.meshes) {
+    const Mesh mesh = io::read_mesh(path);
+    std::vector<std::string> notes;
+    std::vector<Backend> backends = make_backends(mesh, opt.backends, opt.cgal_rays, notes);
+    const std::vector<Ray> ao = ao_workload(mesh, opt.samples, opt.max_rays);
+    const std::vector<Ray> los = los_workload(mesh, std::min<std::size_t>(opt.max_rays, ao.size()));
+    if (!opt.quiet)
+      fmt::print("{}: {} triangles, {} AO rays ({} samples), {} LOS segments, {} threads\n", path, mesh.triangle_count(),
+                 ao.size(), opt.samples, los.size(), limit.threads());
+    for (const auto& n : notes) fmt::print("  note: {}\n", n);
+
+    nlohmann::json mesh_json{{"file", path}, {"triangles", mesh.triangle_count()}, {"ao_rays", ao.size()},
+                             {"los_rays", los.size()}, {"backends", nlohmann::json::array()}};
+    // The reference answers: the first backend's (the quad-BVH's), compared ray by ray.
+    std::vector<std::uint8_t> ref_ao_occ, ref_los_occ;
+    std::vector<Hit> ref_ao_hit;
+    struct Row {
+      std::string name;
+      double occ1, occn, hit1, hitn, los1, losn;
+    };
+    std::vector<Row> rows;
+    for (Backend& b : backends) {
+      const std::size_t n_ao = b.ray_limit ? std::min(b.ray_limit, ao.size()) : ao.size();
+      const std::size_t n_los = b.ray_limit ? std::min(b.ray_limit, los.size()) : los.size();
+      const std::span<const Ray> ao_rays(ao.data(), n_ao), los_rays(los.data(), n_los);
+      auto occ_fn = [&](std::span<const Ray> r, std::span<std::uint8_t> o) {
+        if (b.occluded) b.occluded(r, o); else b.tracer->occluded(r, o);
+      };
+      auto hit_fn = [&](std::span<const Ray> r, std::span<Hit> o) { b.tracer->intersect(r, o); };
+      std::vector<std::uint8_t> occ, los_occ;
+      std::vector<Hit> hits;
+      Row row{b.name, 0, 0, 0, 0, 0, 0};
+      row.occ1 = time_trace(ao_rays, occ, false, opt.repeat, occ_fn);
+      row.occn = time_trace(ao_rays, occ, true, opt.repeat, occ_fn);
+      row.los1 = time_trace(los_rays, los_occ, false, opt.repeat, occ_fn);
+      row.losn = time_trace(los_rays, los_occ, true, opt.repeat, occ_fn);
+      const bool closest = !b.occluded;  // packet variants measure occlusion only
+      if (closest) {
+        row.hit1 = time_trace(ao_rays, hits, false, opt.repeat, hit_fn);
+        row.hitn = time_trace(ao_rays, hits, true, opt.repeat, hit_fn);
+      }
+      if (ref_ao_occ.empty()) {
+        ref_ao_occ = occ;
+        ref_los_occ = los_occ;
+        ref_ao_hit = hits;
+      }
+      std::size_t occ_hits = 0, occ_diff = 0, los_hits = 0, los_diff = 0, hit_hits = 0, hit_diff = 0;
+      for (std::size_t i = 0; i < n_ao; ++i) {
+        occ_hits += occ[i];
+        occ_diff += occ[i] != ref_ao_occ[i];
+      }
+      for (std::size_t i = 0; i < n_los; ++i) {
+        los_hits += los_occ[i];
+        los_diff += los_occ[i] != ref_los_occ[i];
+      }
+      if (closest)
+        for (std::size_t i = 0; i < n_ao; ++i) {
+          hit_hits += hits[i].hit();
+          hit_diff += hits[i].hit() != ref_ao_hit[i].hit();
+        }
+      if (occ_diff || los_diff || hit_diff) {
+        fmt::print(stderr, "quadvis: error: {}: {} disagrees with {} on {} AO occlusion, {} closest-hit and {} LOS rays\n",
+                   path, b.name, backends.front().name, occ_diff, hit_diff, los_diff);
+        status = 1;
+      }
+      rows.push_back(row);
+      mesh_json["backends"].push_back({{"name", b.name},
+                                       {"build_ms", b.build_ms},
+                                       {"mtris_per_s", double(mesh.triangle_count()) / (b.build_ms * 1e3)},
+                                       {"bytes_per_triangle", b.bytes_per_triangle},
+                                       {"inner_nodes", b.inner_nodes},
+                                       {"max_leaf_depth", b.max_depth},
+                                       {"ao_rays", n_ao},
+                                       {"los_rays", n_los},
+                                       {"occluded_mrays_1t", row.occ1},
+                                       {"occluded_mrays_nt", row.occn},
+                                       {"closest_mrays_1t", row.hit1},
+                                       {"closest_mrays_nt", row.hitn},
+                                       {"los_mrays_1t", row.los1},
+                                       {"los_mrays_nt", row.losn},
+                                       {"ao_occluded_hits", occ_hits},
+                                       {"ao_closest_hits", hit_hits},
+                                       {"los_hits", los_hits},
+                                       {"disagreements", {{"ao_occluded", occ_diff}, {"ao_closest", hit_diff}, {"los", los_diff}}}});
+    }
+    // Ratios to Embree's single-ray calls, computed in this run.
+    const Row* embree = nullptr;
+    for (const Row& r : rows)
+      if (r.name == "embree") embree = &r;
+    if (!opt.quiet) {
+      fmt::print("  {:<16}{:>9}{:>8}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>8}\n", "backend", "build ms",
+                 "B/tri", "nodes", "depth", "occ 1T", "occ NT", "hit 1T", "hit NT", "los 1T", "los NT", "vs embree");
+      for (std::size_t i = 0; i < rows.size(); ++i) {
+        const Row& r = rows[i];
+        const Backend& b = backends[i];
+        auto num = [](double v) { return v > 0 ? fmt::format("{:.2f}", v) : std::string("-"); };
+        fmt::print("  {:<16}{:>9.1f}{:>8}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>8}\n", r.name, b.build_ms,
+                   b.bytes_per_triangle >= 0 ? fmt::format("{:.1f}", b.bytes_per_triangle) : "-",
+                   b.inner_nodes >= 0 ? fmt::format("{}", b.inner_nodes) : "-",
+                   b.max_depth >= 0 ? fmt::format("{}", b.max_depth) : "-", num(r.occ1), num(r.occn), num(r.hit1),
+                   num(r.hitn), num(r.los1), num(r.losn),
+                   embree ? fmt::format("{:.2f}x", r.occ1 / embree->occ1) : std::string("-"));
+        mesh_json["backends"][i]["occluded_1t_vs_embree"] = embree ? r.occ1 / embree->occ1 : 0.0;
+        mesh_json["backends"][i]["closest_1t_vs_embree"] = embree && r.hit1 > 0 ? r.hit1 / embree->hit1 : 0.0;
+      }
+      fmt::print("  (Mrays/s, median of {}; occ = AO any-hit, hit = AO closest hit, los = segments; cgal on the first "
+                 "{} rays of each workload)\n",
+                 opt.repeat, opt.cgal_rays);
+    }
+    record["meshes"].push_back(mesh_json);
+  }
+  if (!opt.json.empty()) {
+    io::write_atomically(opt.json, [&](const std::filesystem::path& tmp) {
+      std::ofstream out(tmp);
+      out << record.dump(2) << "\n";
+      if (!out) throw RunError(opt.json + ": cannot write");
+    });
+  }
+  return status;
+}
+
+}  // namespace
+
+void add_bench(CLI::App& app, Runner& run) {
+  auto opt = std::make_shared<BenchOptions>();
+  CLI::App* cmd = app.add_subcommand("bench", "build time, memory, tree shape and Mrays/s of every tracer on identical rays");
+  cmd->add_option("MESH", opt->meshes, "mesh files")->required();
+  cmd->add_option("--samples", opt->samples, "AO directions per vertex")->check(CLI::PositiveNumber);
+  add_threads_option(*cmd, opt->threads);
+  cmd->add_option("--repeat", opt->repeat, "timed runs per figure (the median is reported)")->check(CLI::PositiveNumber);
+  cmd->add_option("--max-rays", opt->max_rays, "at most this many AO rays (vertices taken at a stride)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--cgal-rays", opt->cgal_rays, "CGAL traces only the first N rays of each workload")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--json", opt->json, "write the full record as JSON to FILE");
+  cmd->add_option("--backends", opt->backends, "comma-separated: qbvh,bvh2,cgal,embree");
+  cmd->add_flag("--quiet", opt->quiet, "no table on stdout");
+  cmd->callback([opt, &run] { run = [opt] { return run_bench(*opt); }; });
+}
+
 }  // namespace quadvis::cli

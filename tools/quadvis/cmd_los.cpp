@@ -1,6 +1,351 @@
-// quadvis los: not yet written (a stub so the binary links while it is being built).
+// quadvis los MESH --pairs P.csv -o OUT (.csv | .vtp): one answer per segment.
+// quadvis los MESH --from A.csv --to B.csv -o OUT [--matrix M.csv]: every observer against every
+// target, streamed; per-observer Sees and per-target SeenBy counts, optionally the 0/1 matrix.
+//
+// Files written (README-level documentation of the formats):
+// - pairs, .csv: `id,visible,hit_distance,hit_x,hit_y,hit_z,triangle,face`, one row per input row
+//   in input order; `id` is the input's id column (or the 0-based row index). For a visible row the
+//   six hit fields are empty (not 0 or -1: no number could be mistaken for an answer). `triangle`
+//   is the tracing triangle, `face` the polygon of the mesh file it belongs to (the same for a
+//   triangle mesh; polygons are fan-triangulated for tracing).
+// - pairs, .vtp: OUT.vtp has one line cell per segment (cell k = input row k; points 2k, 2k+1 are
+//   its ends) with cell data Visible (uint8), HitDistance (float, NaN when visible), HitTriangle
+//   and HitFace (int32, -1 when visible). The hit points go to a second file beside it,
+//   OUT_hits.vtp (always written, empty when nothing is blocked): one vertex cell per blocked
+//   segment, point data Segment (its row index), HitDistance, HitTriangle, HitFace. A second file
+//   keeps cell k of OUT.vtp = segment k (VTK numbers vertex cells before line cells).
+// - all pairs, .csv: `role,id,x,y,z,sees,seen_by`, the observers (role `observer`, seen_by empty)
+//   then the targets (role `target`, sees empty).
+// - all pairs, .vtp: the observers then the targets as points with vertex cells; point data Role
+//   (uint8: 0 observer, 1 target), Sees and SeenBy (int32, -1 where they do not apply).
+// - --matrix M.csv: header `observer,target_<id>,…`, then one row per observer: its id, then 1
+//   where it sees the target, 0 where not (columns in B.csv's order). Written row by row as the
+//   rows are computed, through a temporary file renamed at the end.
+//
+// Everything that can be refused is refused before the mesh is read and anything is traced.
 #include "command.hpp"
+#include "common.hpp"
+
+#include <quadvis/csv.hpp>
+#include <quadvis/error.hpp>
+#include <quadvis/io.hpp>
+#include <quadvis/los.hpp>
+#include <quadvis/version.hpp>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
 
 namespace quadvis::cli {
-void add_los(CLI::App&, Runner&) {}
+namespace {
+
+namespace fs = std::filesystem;
+
+struct LosCliOptions {
+  std::string mesh, pairs, from, to, output, matrix;
+  std::optional<float> epsilon;
+  int threads = 0;
+  bool json = false;
+  bool quiet = false;
+};
+
+/// A point table read from CSV: positions with their ids and lines.
+struct Points {
+  io::CsvTable table;
+  std::vector<Vec3f> positions;
+};
+
+Points read_points(const std::string& path) {
+  Points p{io::read_csv(path, 3), {}};
+  p.positions.reserve(p.table.rows());
+  for (std::size_t r = 0; r < p.table.rows(); ++r)
+    p.positions.push_back({float(p.table.at(r, 0)), float(p.table.at(r, 1)), float(p.table.at(r, 2))});
+  return p;
+}
+
+std::int32_t as_int32(std::uint32_t id) { return id == kInvalid ? -1 : std::int32_t(id); }
+
+std::vector<io::FieldEntry> field_data(const LosCliOptions& opt, float epsilon) {
+  return {{"command", std::string("los")},
+          {"mesh", opt.mesh},
+          {"epsilon", double(epsilon)},
+          {"quadvis_version", std::string(kVersion)}};
+}
+
+// ------------------------------------------------------------------------------ pairs
+
+void write_pairs_csv(const fs::path& out, const io::CsvTable& table, const Mesh& mesh, const LosResult& r) {
+  io::write_csv(out, [&](io::CsvWriter& w) {
+    const std::vector<std::string> header{"id", "visible", "hit_distance", "hit_x", "hit_y", "hit_z", "triangle", "face"};
+    w.header(header);
+    for (std::size_t i = 0; i < r.answers.size(); ++i) {
+      const LosAnswer& a = r.answers[i];
+      w.integer(table.ids[i]).integer(a.visible ? 1 : 0);
+      if (a.visible) {
+        w.empty().empty().empty().empty().empty().empty();
+      } else {
+        w.number(a.distance).number(a.point.x).number(a.point.y).number(a.point.z);
+        w.integer(a.triangle).integer(mesh.triangle_polygon[a.triangle]);
+      }
+      w.end_row();
+    }
+  });
+}
+
+void write_pairs_vtp(const fs::path& out, const LosCliOptions& opt, const std::vector<Segment>& segments,
+                     const Mesh& mesh, const LosResult& r) {
+  io::PolyData lines, hits;
+  std::vector<std::uint8_t> visible;
+  std::vector<float> distance, hit_distance;
+  std::vector<std::int32_t> triangle, face, hit_segment, hit_triangle, hit_face;
+  for (std::size_t i = 0; i < segments.size(); ++i) {
+    const LosAnswer& a = r.answers[i];
+    const auto p = std::uint32_t(lines.points.size());
+    lines.points.push_back(segments[i].from);
+    lines.points.push_back(segments[i].to);
+    lines.lines.add({p, p + 1});
+    visible.push_back(a.visible ? 1 : 0);
+    distance.push_back(a.distance);  // NaN when visible: ParaView draws it in its NaN colour
+    triangle.push_back(as_int32(a.triangle));
+    face.push_back(a.visible ? -1 : std::int32_t(mesh.triangle_polygon[a.triangle]));
+    if (a.visible) continue;
+    hits.verts.add({std::uint32_t(hits.points.size())});
+    hits.points.push_back(a.point);
+    hit_segment.push_back(std::int32_t(i));
+    hit_distance.push_back(a.distance);
+    hit_triangle.push_back(triangle.back());
+    hit_face.push_back(face.back());
+  }
+  lines.cell_data = {{"Visible", 1, std::move(visible)},
+                     {"HitDistance", 1, std::move(distance)},
+                     {"HitTriangle", 1, std::move(triangle)},
+                     {"HitFace", 1, std::move(face)}};
+  lines.field_data = field_data(opt, r.epsilon);
+  hits.point_data = {{"Segment", 1, std::move(hit_segment)},
+                     {"HitDistance", 1, std::move(hit_distance)},
+                     {"HitTriangle", 1, std::move(hit_triangle)},
+                     {"HitFace", 1, std::move(hit_face)}};
+  hits.field_data = lines.field_data;
+  io::write_vtp(out, lines);
+  io::write_vtp(io::sibling_path(out, "hits"), hits);
+}
+
+// ------------------------------------------------------------------------------ all pairs
+
+void write_counts_csv(const fs::path& out, const Points& observers, const Points& targets, const AllPairsResult& r) {
+  io::write_csv(out, [&](io::CsvWriter& w) {
+    const std::vector<std::string> header{"role", "id", "x", "y", "z", "sees", "seen_by"};
+    w.header(header);
+    for (std::size_t i = 0; i < observers.positions.size(); ++i) {
+      const Vec3f& p = observers.positions[i];
+      w.text("observer").integer(observers.table.ids[i]).number(p.x).number(p.y).number(p.z);
+      w.integer(r.sees[i]).empty().end_row();
+    }
+    for (std::size_t i = 0; i < targets.positions.size(); ++i) {
+      const Vec3f& p = targets.positions[i];
+      w.text("target").integer(targets.table.ids[i]).number(p.x).number(p.y).number(p.z);
+      w.empty().integer(r.seen_by[i]).end_row();
+    }
+  });
+}
+
+void write_counts_vtp(const fs::path& out, const LosCliOptions& opt, const Points& observers, const Points& targets,
+                      const AllPairsResult& r) {
+  io::PolyData data;
+  std::vector<std::uint8_t> role;
+  std::vector<std::int32_t> sees, seen_by;
+  for (std::size_t i = 0; i < observers.positions.size(); ++i) {
+    data.verts.add({std::uint32_t(data.points.size())});
+    data.points.push_back(observers.positions[i]);
+    role.push_back(0);
+    sees.push_back(r.sees[i]);
+    seen_by.push_back(-1);
+  }
+  for (std::size_t i = 0; i < targets.positions.size(); ++i) {
+    data.verts.add({std::uint32_t(data.points.size())});
+    data.points.push_back(targets.positions[i]);
+    role.push_back(1);
+    sees.push_back(-1);
+    seen_by.push_back(r.seen_by[i]);
+  }
+  data.point_data = {{"Role", 1, std::move(role)}, {"Sees", 1, std::move(sees)}, {"SeenBy", 1, std::move(seen_by)}};
+  data.field_data = field_data(opt, r.epsilon);
+  data.field_data.push_back({"observers", double(observers.positions.size())});
+  data.field_data.push_back({"targets", double(targets.positions.size())});
+  io::write_vtp(out, data);
+}
+
+/// Every observer–target difference is finite in float when the extent of all the points is.
+void check_traceable(const Points& observers, const Points& targets, const LosCliOptions& opt) {
+  Aabb box;
+  for (const Vec3f& p : observers.positions) box.extend(p);
+  for (const Vec3f& p : targets.positions) box.extend(p);
+  if (!is_finite(box.extent()))
+    throw InputError(opt.from + ", " + opt.to + ": points too far apart for 32-bit floats (their differences overflow)");
+}
+
+// ------------------------------------------------------------------------------ run
+
+struct Summary {
+  std::uint64_t segments = 0, traced = 0, visible = 0;
+  double seconds = 0;
+};
+
+void report(const LosCliOptions& opt, const Scene& scene, const ThreadLimit& limit, float epsilon, const Summary& s,
+            nlohmann::json extra) {
+  const double fraction = s.segments ? double(s.visible) / double(s.segments) : 0.0;
+  const double mrays = s.seconds > 0 ? double(s.traced) / s.seconds * 1e-6 : 0.0;
+  if (opt.json) {
+    nlohmann::json j{{"mesh", opt.mesh},
+                     {"output", opt.output},
+                     {"segments", s.segments},
+                     {"segments_traced", s.traced},
+                     {"visible", s.visible},
+                     {"visible_fraction", fraction},
+                     {"epsilon", epsilon},
+                     {"threads", limit.threads()},
+                     {"load_seconds", scene.load_seconds},
+                     {"build_seconds", scene.build_seconds},
+                     {"seconds", s.seconds},
+                     {"mrays_per_second", mrays}};
+    j.update(extra);
+    fmt::print("{}\n", j.dump(2));
+  } else if (!opt.quiet) {
+    fmt::print("{}: {} segments, {} visible ({:.2f}%), {} rays traced in {:.3f} s ({:.2f} Mrays/s, {} threads)\n",
+               opt.mesh, s.segments, s.visible, 100.0 * fraction, s.traced, s.seconds, mrays, limit.threads());
+    fmt::print("written to {}\n", opt.output);
+  }
+}
+
+int run_pairs(const LosCliOptions& opt) {
+  const std::string ext = extension_of(opt.output);
+  if (ext != ".csv" && ext != ".vtp")
+    throw InputError(opt.output + ": unknown output extension '" + fs::path(opt.output).extension().string() +
+                     "' (expected .csv or .vtp)");
+  std::vector<fs::path> outputs{opt.output};
+  if (ext == ".vtp") outputs.push_back(io::sibling_path(opt.output, "hits"));
+  io::check_output_paths(outputs, std::vector<fs::path>{opt.mesh, opt.pairs});
+  if (opt.epsilon) check_epsilon(*opt.epsilon);
+
+  const io::CsvTable table = io::read_csv(opt.pairs, 6);
+  std::vector<Segment> segments(table.rows());
+  for (std::size_t r = 0; r < table.rows(); ++r) {
+    const auto f = [&](std::size_t c) { return float(table.at(r, c)); };
+    segments[r] = {{f(0), f(1), f(2)}, {f(3), f(4), f(5)}};
+    if (!segment_is_traceable(segments[r]))
+      throw InputError(fmt::format("{}:{}: segment too long for 32-bit floats (its length overflows)", opt.pairs,
+                                   table.lines[r]));
+  }
+
+  const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
+  const Scene scene = load_scene(opt.mesh);
+  LosOptions los;
+  los.epsilon = opt.epsilon;
+  Progress progress("los", opt.quiet);
+  if (progress.enabled()) los.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
+  const auto start = std::chrono::steady_clock::now();
+  const LosResult result = line_of_sight(*scene.bvh, scene.mesh, segments, los);
+  const Summary summary{segments.size(), result.traced, result.visible, seconds_since(start)};
+  progress.finish();
+
+  if (ext == ".csv") write_pairs_csv(opt.output, table, scene.mesh, result);
+  else write_pairs_vtp(opt.output, opt, segments, scene.mesh, result);
+  report(opt, scene, limit, result.epsilon, summary, nlohmann::json::object());
+  return 0;
+}
+
+int run_all_pairs(const LosCliOptions& opt) {
+  const std::string ext = extension_of(opt.output);
+  if (ext != ".csv" && ext != ".vtp")
+    throw InputError(opt.output + ": unknown output extension '" + fs::path(opt.output).extension().string() +
+                     "' (expected .csv or .vtp)");
+  std::vector<fs::path> outputs{opt.output};
+  if (!opt.matrix.empty()) {
+    if (extension_of(opt.matrix) != ".csv")
+      throw InputError(opt.matrix + ": --matrix writes CSV; give it a .csv name");
+    outputs.push_back(opt.matrix);
+  }
+  io::check_output_paths(outputs, std::vector<fs::path>{opt.mesh, opt.from, opt.to});
+  if (opt.epsilon) check_epsilon(*opt.epsilon);
+
+  const Points observers = read_points(opt.from);
+  const Points targets = read_points(opt.to);
+  check_traceable(observers, targets, opt);
+
+  const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
+  const Scene scene = load_scene(opt.mesh);
+  LosOptions los;
+  los.epsilon = opt.epsilon;
+  Progress progress("los", opt.quiet);
+  if (progress.enabled()) los.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
+  const auto start = std::chrono::steady_clock::now();
+  AllPairsResult result;
+  if (opt.matrix.empty()) {
+    result = all_pairs_line_of_sight(*scene.bvh, scene.mesh, observers.positions, targets.positions, los);
+  } else {
+    io::write_csv(opt.matrix, [&](io::CsvWriter& w) {
+      std::vector<std::string> header{"observer"};
+      for (const std::int64_t id : targets.table.ids) header.push_back("target_" + std::to_string(id));
+      w.header(header);
+      std::string line;  // one row as text: millions of one-digit fields, built without a call each
+      result = all_pairs_line_of_sight(*scene.bvh, scene.mesh, observers.positions, targets.positions, los,
+                                       [&](std::size_t o, std::span<const std::uint8_t> row) {
+        line.clear();
+        for (std::size_t t = 0; t < row.size(); ++t) {
+          if (t) line += ',';
+          line += row[t] ? '1' : '0';
+        }
+        w.integer(observers.table.ids[o]).text(line).end_row();
+      });
+    });
+  }
+  const Summary summary{result.pairs, result.traced, result.visible, seconds_since(start)};
+  progress.finish();
+
+  if (ext == ".csv") write_counts_csv(opt.output, observers, targets, result);
+  else write_counts_vtp(opt.output, opt, observers, targets, result);
+  nlohmann::json extra{{"observers", observers.positions.size()}, {"targets", targets.positions.size()}};
+  if (!opt.matrix.empty()) extra["matrix"] = opt.matrix;
+  report(opt, scene, limit, result.epsilon, summary, extra);
+  return 0;
+}
+
+int run_los(const LosCliOptions& opt) {
+  if (!opt.pairs.empty()) return run_pairs(opt);
+  if (!opt.from.empty() && !opt.to.empty()) return run_all_pairs(opt);
+  throw InputError("los needs --pairs P.csv, or --from A.csv and --to B.csv");
+}
+
+}  // namespace
+
+void add_los(CLI::App& app, Runner& run) {
+  auto opt = std::make_shared<LosCliOptions>();
+  CLI::App* cmd = app.add_subcommand("los", "line of sight: is each segment blocked by the mesh, where, by which triangle");
+  cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om)")->required();
+  CLI::Option* pairs =
+      cmd->add_option("--pairs", opt->pairs, "segments, one a row: x0,y0,z0,x1,y1,z1 (optional leading id column)");
+  CLI::Option* from = cmd->add_option("--from", opt->from, "observers, one a row: x,y,z (optional leading id)");
+  CLI::Option* to = cmd->add_option("--to", opt->to, "targets, one a row: x,y,z (optional leading id)");
+  CLI::Option* matrix = cmd->add_option("--matrix", opt->matrix, "with --from/--to: also the full 0/1 matrix (.csv)");
+  pairs->excludes(from)->excludes(to);
+  from->needs(to);
+  to->needs(from);
+  matrix->needs(from);
+  cmd->add_option("-o,--output", opt->output, "output: .csv or .vtp (ParaView; hit points in OUT_hits.vtp)")->required();
+  cmd->add_option("--epsilon", opt->epsilon, "ignore hits this close to either end (default: 1e-6 x bounding-box diagonal)");
+  add_threads_option(*cmd, opt->threads);
+  cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
+  cmd->add_flag("--quiet", opt->quiet, "no progress bar, no summary");
+  cmd->callback([opt, &run] { run = [opt] { return run_los(*opt); }; });
+}
+
 }  // namespace quadvis::cli

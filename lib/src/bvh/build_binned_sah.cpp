@@ -53,6 +53,9 @@ struct Context {
   std::vector<std::uint32_t>& prims;
   unsigned max_leaf;
   unsigned bins;
+  unsigned packing;
+  /// Triangle tests a leaf of n primitives costs: one per packed group of `packing`.
+  double tests(std::uint32_t n) const { return double((n + packing - 1) / packing); }
 };
 
 Aabb centroid_bounds(const Context& ctx, std::uint32_t begin, std::uint32_t end, Aabb* bounds) {
@@ -109,7 +112,7 @@ struct Split {
   double cost = std::numeric_limits<double>::infinity();
 };
 
-Split best_split(const Bins& bins, unsigned nbins, const Aabb& cb) {
+Split best_split(const Context& ctx, const Bins& bins, unsigned nbins, const Aabb& cb) {
   Split best;
   for (int axis = 0; axis < 3; ++axis) {
     if (!(cb.hi[axis] > cb.lo[axis])) continue;
@@ -121,7 +124,7 @@ Split best_split(const Bins& bins, unsigned nbins, const Aabb& cb) {
     for (unsigned k = nbins - 1; k > 0; --k) {
       acc.extend(bins[axis][k].bounds);
       count += bins[axis][k].count;
-      right_cost[k] = double(acc.half_area()) * count;
+      right_cost[k] = double(acc.half_area()) * ctx.tests(count);
       right_count[k] = count;
     }
     acc = Aabb{};
@@ -129,7 +132,7 @@ Split best_split(const Bins& bins, unsigned nbins, const Aabb& cb) {
     for (unsigned k = 1; k < nbins; ++k) {
       acc.extend(bins[axis][k - 1].bounds);
       count += bins[axis][k - 1].count;
-      const double cost = double(acc.half_area()) * count + right_cost[k];
+      const double cost = double(acc.half_area()) * ctx.tests(count) + right_cost[k];
       if (count > 0 && right_count[k] > 0 && cost < best.cost) best = {axis, k, cost};
     }
   }
@@ -172,9 +175,9 @@ std::unique_ptr<BuildNode> build_range(const Context& ctx, std::uint32_t begin, 
       map.scale[axis] = extent > 0 ? float(ctx.bins) * (1.0f - 1e-6f) / extent : 0.0f;
     }
     const Bins bins = bin_all(ctx, map, begin, end);
-    const Split s = best_split(bins, ctx.bins, cb);
+    const Split s = best_split(ctx, bins, ctx.bins, cb);
     if (s.axis >= 0) {
-      const double leaf_cost = double(node->bounds.half_area()) * n * kSahTriangleCost;
+      const double leaf_cost = double(node->bounds.half_area()) * ctx.tests(n) * kSahTriangleCost;
       const double split_cost =
           double(node->bounds.half_area()) * kSahNodeCost + s.cost * kSahTriangleCost;
       if (n <= ctx.max_leaf && leaf_cost <= split_cost) return node;
@@ -210,7 +213,8 @@ void flatten(const BuildNode& b, std::vector<BinaryNode>& out) {
 }  // namespace
 
 BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
-                           const BuildOptions& options) {
+                           const BuildOptions& options, unsigned leaf_packing) {
+  if (leaf_packing < 1) throw std::invalid_argument("leaf_packing must be at least 1");
   if (options.max_leaf_size < 1 || options.max_leaf_size > 16)
     throw std::invalid_argument("max_leaf_size must be in 1..16");
   if (options.bins < 2 || options.bins > kMaxBins) throw std::invalid_argument("bins must be in 2..64");
@@ -220,7 +224,7 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
   bvh.prim_index.resize(boxes.size());
   for (std::uint32_t i = 0; i < bvh.prim_index.size(); ++i) bvh.prim_index[i] = i;
   if (boxes.empty()) return bvh;
-  Context ctx{boxes, centroids, bvh.prim_index, options.max_leaf_size, options.bins};
+  Context ctx{boxes, centroids, bvh.prim_index, options.max_leaf_size, options.bins, leaf_packing};
   const auto root = build_range(ctx, 0, std::uint32_t(boxes.size()), 0);
   bvh.nodes.reserve(2 * boxes.size());
   flatten(*root, bvh.nodes);

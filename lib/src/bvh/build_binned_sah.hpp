@@ -32,10 +32,13 @@ struct BinaryBvh {
 /// Builds over primitives i with boxes[i], centroids[i]. Leaves hold at most
 /// options.max_leaf_size primitives. Below depth kMaxBinaryDepth - 32 the SAH chooses; past it
 /// the range is split at its median, so the depth never exceeds kMaxBinaryDepth.
+/// `leaf_packing`: how many triangles one test covers (4 for the quad-BVH's packed leaves,
+/// 1 for the binary BVH); the SAH counts a leaf's cost in those tests, so the quad-BVH gets
+/// full leaves where a binary tree would split further.
 BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
-                           const BuildOptions& options);
+                           const BuildOptions& options, unsigned leaf_packing);
 
-/// Traversal cost of one node visit and of one triangle test in the SAH (both 1).
+/// Traversal cost of one node visit and of one triangle test (of `leaf_packing` triangles) in the SAH.
 inline constexpr double kSahNodeCost = 1.0;
 inline constexpr double kSahTriangleCost = 1.0;
 

@@ -122,7 +122,7 @@ std::unique_ptr<Bvh2> Bvh2::build(const Mesh& mesh, const BuildOptions& options)
   auto impl = std::make_unique<Impl>();
   impl->mesh = &mesh;
   const bvh::Primitives prims = bvh::gather_primitives(mesh);
-  bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options);
+  bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options, 1);
   impl->tris.resize(binary.prim_index.size());
   for (std::size_t i = 0; i < binary.prim_index.size(); ++i) {
     const std::uint32_t id = prims.triangle[binary.prim_index[i]];

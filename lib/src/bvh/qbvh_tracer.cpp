@@ -52,15 +52,10 @@ BvhStats wide_stats(const bvh::WideBvh4& tree, std::size_t triangles) {
       b.extend(Vec3f{n.hi_x[i], n.hi_y[i], n.hi_z[i]});
       const double rel = double(b.half_area()) * inv_root;
       if (n.child[i] & bvh::kLeafBit) {
-        // Real triangles in the leaf: lanes that repeat the block's first triangle don't count.
-        std::size_t count = 0;
-        const bvh::Tri4* block = tree.blocks.data() + (n.child[i] & ~bvh::kLeafBit);
-        for (unsigned k = 0; k < n.blocks[i]; ++k)
-          for (int lane = 0; lane < 4; ++lane) count += (lane == 0 || block[k].id[lane] != block[k].id[0]);
         ++s.leaves;
         depth_sum += double(depth + 1);
         s.max_leaf_depth = std::max(s.max_leaf_depth, depth + 1);
-        s.sah_cost += rel * double(count) * bvh::kSahTriangleCost;
+        s.sah_cost += rel * double(n.blocks[i]) * bvh::kSahTriangleCost;  // one 4-wide test per block
       } else {
         s.sah_cost += rel * bvh::kSahNodeCost;
         stack.push_back({n.child[i], depth + 1});
@@ -89,7 +84,7 @@ std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options,
   const auto start = std::chrono::steady_clock::now();
   auto impl = std::make_unique<Impl>();
   const bvh::Primitives prims = bvh::gather_primitives(mesh);
-  const bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options);
+  const bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options, 4);
   impl->tree = bvh::collapse_to_wide(binary, mesh.positions, mesh.triangles, prims.triangle);
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   impl->stats = wide_stats(impl->tree, prims.triangle.size());

@@ -28,9 +28,21 @@ struct TraversalRay {
   VF ix, iy, iz;   // 1/dir, exactly (±inf for a zero component; see box_test)
   bool neg_x, neg_y, neg_z;
   geometry::WatertightRay w;
+  VF wo_x, wo_y, wo_z;  // origin in the permuted axes of the watertight test
+  VF sx, sy, sz;        // its shear constants
+  VF tnear;
   std::uint32_t skip_vertex, skip_triangle;
+  const std::uint32_t* mesh_triangles;  // non-null only when the ray has a skip rule
 
-  explicit TraversalRay(const Ray& r) : w(geometry::prepare_watertight(r)) {
+  TraversalRay(const Ray& r, const std::uint32_t* triangles) : w(geometry::prepare_watertight(r)) {
+    wo_x = VF::broadcast(w.origin[w.kx]);
+    wo_y = VF::broadcast(w.origin[w.ky]);
+    wo_z = VF::broadcast(w.origin[w.kz]);
+    sx = VF::broadcast(w.sx);
+    sy = VF::broadcast(w.sy);
+    sz = VF::broadcast(w.sz);
+    tnear = VF::broadcast(r.tnear);
+    mesh_triangles = (r.skip_vertex != kInvalid || r.skip_triangle != kInvalid) ? triangles : nullptr;
     ox = VF::broadcast(r.origin.x);
     oy = VF::broadcast(r.origin.y);
     oz = VF::broadcast(r.origin.z);
@@ -71,18 +83,38 @@ inline unsigned box_test(const TraversalRay<Isa>& r, const WideNode4& n, float t
   return cmp_le(entry, exit);
 }
 
+/// The self-intersection rule (ray.hpp): triangles incident to the ray's source vertex, and
+/// its source triangle, are never hit. Checked only for lanes that hit.
+inline bool skipped(const std::uint32_t* mesh_triangles, std::uint32_t id, std::uint32_t skip_vertex,
+                    std::uint32_t skip_triangle) {
+  if (id == skip_triangle) return true;
+  if (skip_vertex == kInvalid) return false;
+  const std::uint32_t* v = mesh_triangles + 3 * std::size_t(id);
+  return v[0] == skip_vertex || v[1] == skip_vertex || v[2] == skip_vertex;
+}
+
+/// Lanes of `tri` among `lanes` whose triangle the ray's skip rule excludes.
+template <class Isa>
+inline unsigned skipped_lanes(const TraversalRay<Isa>& r, const Tri4& tri, unsigned lanes) {
+  unsigned out = 0;
+  for (; lanes; lanes &= lanes - 1) {
+    const int i = std::countr_zero(lanes);
+    if (skipped(r.mesh_triangles, tri.id[i], r.skip_vertex, r.skip_triangle)) out |= 1u << i;
+  }
+  return out;
+}
+
 /// The watertight test (geometry/triangle_watertight.hpp) on the four lanes of a block, with the
 /// same float operations in the same order. Returns the mask of lanes hit with t in
-/// [tnear, tfar]; t, u, v per lane. Lanes with an edge function exactly zero go through the
-/// scalar double fallback.
+/// [tnear, tfar] and not excluded by the ray's skip rule; t, u, v per lane. Lanes with an edge
+/// function exactly zero go through the scalar double fallback — after the skip rule, because
+/// a ray leaving a vertex meets every triangle around it with two edge functions exactly zero.
 template <class Isa>
 inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float tfar, float* t_out,
                               float* u_out, float* v_out) {
   using VF = simd::VFloat4<Isa>;
   const geometry::WatertightRay& w = r.w;
-  const VF o_x = VF::broadcast(w.origin[w.kx]), o_y = VF::broadcast(w.origin[w.ky]),
-           o_z = VF::broadcast(w.origin[w.kz]);
-  const VF sx = VF::broadcast(w.sx), sy = VF::broadcast(w.sy), sz = VF::broadcast(w.sz);
+  const VF o_x = r.wo_x, o_y = r.wo_y, o_z = r.wo_z, sx = r.sx, sy = r.sy, sz = r.sz;
   const VF Akz = VF::load(tri.a[w.kz]) - o_z, Bkz = VF::load(tri.b[w.kz]) - o_z,
            Ckz = VF::load(tri.c[w.kz]) - o_z;
   const VF Ax = (VF::load(tri.a[w.kx]) - o_x) - sx * Akz, Ay = (VF::load(tri.a[w.ky]) - o_y) - sy * Akz;
@@ -94,7 +126,7 @@ inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float
   const VF zero = VF::broadcast(0.0f);
   const unsigned nonneg = cmp_ge(U, zero) & cmp_ge(V, zero) & cmp_ge(W, zero);
   const unsigned nonpos = cmp_le(U, zero) & cmp_le(V, zero) & cmp_le(W, zero);
-  const unsigned zero_edge = cmp_eq(U, zero) | cmp_eq(V, zero) | cmp_eq(W, zero);
+  unsigned zero_edge = (cmp_eq(U, zero) | cmp_eq(V, zero) | cmp_eq(W, zero)) & 0xFu;
   unsigned mask = (nonneg | nonpos) & ~zero_edge & 0xFu;
   const VF Az = sz * Akz, Bz = sz * Bkz, Cz = sz * Ckz;
   unsigned hits = 0;
@@ -104,7 +136,8 @@ inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float
     const VF T = U * Az + V * Bz + W * Cz;
     const VF inv_det = VF::broadcast(1.0f) / det;
     const VF t = T * inv_det;
-    mask &= cmp_ge(t, VF::broadcast(w.tnear)) & cmp_le(t, VF::broadcast(tfar));
+    mask &= cmp_ge(t, r.tnear) & cmp_le(t, VF::broadcast(tfar));
+    if (mask && r.mesh_triangles) mask &= ~skipped_lanes(r, tri, mask);
     if (mask) {
       t.store(t_out);
       (V * inv_det).store(u_out);
@@ -112,7 +145,8 @@ inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float
     }
     hits = mask;
   }
-  for (unsigned z = zero_edge & 0xFu; z; z &= z - 1) {
+  if (zero_edge && r.mesh_triangles) zero_edge &= ~skipped_lanes(r, tri, zero_edge);
+  for (unsigned z = zero_edge; z; z &= z - 1) {
     const int i = std::countr_zero(z);
     geometry::TriangleHit h;
     if (geometry::watertight_double_fallback(Ax[i], Ay[i], Bx[i], By[i], Cx[i], Cy[i], Az[i], Bz[i],
@@ -126,25 +160,14 @@ inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float
   return hits;
 }
 
-/// The self-intersection rule (ray.hpp): triangles incident to the ray's source vertex, and
-/// its source triangle, are never hit. Checked only for lanes that hit.
-inline bool skipped(const std::uint32_t* mesh_triangles, std::uint32_t id, std::uint32_t skip_vertex,
-                    std::uint32_t skip_triangle) {
-  if (id == skip_triangle) return true;
-  if (skip_vertex == kInvalid) return false;
-  const std::uint32_t* v = mesh_triangles + 3 * std::size_t(id);
-  return v[0] == skip_vertex || v[1] == skip_vertex || v[2] == skip_vertex;
-}
-
 /// Any hit (AnyHit = true: returns at the first hit) or closest hit (children visited near to
 /// far, pruned by the best t so far; ties between triangles broken by the lower id so the
 /// answer does not depend on traversal order).
 template <class Isa, bool AnyHit>
 inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
   if (!bvh.nodes) return false;
-  const TraversalRay<Isa> r(ray);
+  const TraversalRay<Isa> r(ray, bvh.mesh_triangles);
   if (!r.w.valid) return false;
-  const bool has_skip = ray.skip_vertex != kInvalid || ray.skip_triangle != kInvalid;
   float tfar = ray.tfar;
   bool found = false;
 
@@ -182,7 +205,6 @@ inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
         for (; hits; hits &= hits - 1) {
           const int k = std::countr_zero(hits);
           const std::uint32_t id = block->id[k];
-          if (has_skip && skipped(bvh.mesh_triangles, id, ray.skip_vertex, ray.skip_triangle)) continue;
           if (AnyHit) return true;
           if (!found || t[k] < best->t || (t[k] == best->t && id < best->triangle)) {
             *best = {t[k], id, u[k], v[k]};

@@ -20,6 +20,7 @@
 #include <quadvis/io.hpp>
 
 #include "io/openmesh_import_file.hpp"
+#include "io/openmesh_import_om.hpp"
 #include "io/openmesh_import_ply.hpp"
 #include "io/openmesh_import_recorder.hpp"
 #include "io/openmesh_import_scan.hpp"
@@ -34,7 +35,7 @@
 #include <iostream>
 #include <mutex>
 #include <optional>
-#include <sstream>
+#include <streambuf>
 #include <string>
 #include <type_traits>
 
@@ -69,40 +70,51 @@ std::mutex& openmesh_mutex() {
   return m;
 }
 
-/// While alive, OpenMesh's omerr/omlog/omout go into a string instead of the terminal: a reader
-/// complaining about a file we then report (or accept) must not print half a message of its own.
-class CapturedOpenMeshOutput {
+/// A stream buffer that keeps only the last non-blank line written to it (bounded memory: the
+/// halfedge check alone makes OpenMesh print a line per refused face).
+class LastLineBuffer : public std::streambuf {
 public:
-  CapturedOpenMeshOutput() {
-    err_ = omerr().disconnect(std::cerr);
-    log_ = omlog().disconnect(std::clog);
-    out_ = omout().disconnect(std::cout);
-    omerr().connect(text_);
-    omlog().connect(text_);
-    omout().connect(text_);
-  }
-  CapturedOpenMeshOutput(const CapturedOpenMeshOutput&) = delete;
-  CapturedOpenMeshOutput& operator=(const CapturedOpenMeshOutput&) = delete;
-  ~CapturedOpenMeshOutput() {
-    omerr().disconnect(text_);
-    omlog().disconnect(text_);
-    omout().disconnect(text_);
-    if (err_) omerr().connect(std::cerr);
-    if (log_) omlog().connect(std::clog);
-    if (out_) omout().connect(std::cout);
-  }
-  /// The last non-empty line OpenMesh wrote, for an error message.
-  std::string last_line() const {
-    std::istringstream in(text_.str());
-    std::string line, last;
-    while (std::getline(in, line))
-      if (line.find_first_not_of(" \t\r") != std::string::npos) last = line;
-    return last;
+  std::string last_line() const { return is_blank(current_) ? last_ : current_; }
+
+protected:
+  int_type overflow(int_type c) override {
+    if (c == traits_type::eof()) return traits_type::not_eof(c);
+    if (c == '\n') {
+      if (!is_blank(current_)) last_ = current_;
+      current_.clear();
+    } else if (current_.size() < 500) {
+      current_ += traits_type::to_char_type(c);
+    }
+    return c;
   }
 
 private:
-  std::ostringstream text_;
-  bool err_ = false, log_ = false, out_ = false;
+  static bool is_blank(const std::string& s) { return s.find_first_not_of(" \t\r") == std::string::npos; }
+  std::string current_, last_;
+};
+
+/// While alive, OpenMesh's omerr/omlog/omout write into a LastLineBuffer instead of the
+/// terminal: a reader complaining about a file we then report (or accept) must not print
+/// messages of its own. The streams' buffers are swapped rather than their targets
+/// re-connected, because OpenMesh's mostream::disconnect leaks the target it removes.
+class CapturedOpenMeshOutput {
+public:
+  CapturedOpenMeshOutput() : err_(omerr().rdbuf(&text_)), log_(omlog().rdbuf(&text_)), out_(omout().rdbuf(&text_)) {}
+  CapturedOpenMeshOutput(const CapturedOpenMeshOutput&) = delete;
+  CapturedOpenMeshOutput& operator=(const CapturedOpenMeshOutput&) = delete;
+  ~CapturedOpenMeshOutput() {
+    omerr().rdbuf(err_);
+    omlog().rdbuf(log_);
+    omout().rdbuf(out_);
+  }
+  /// The last non-empty line OpenMesh wrote, for an error message.
+  std::string last_line() const { return text_.last_line(); }
+
+private:
+  LastLineBuffer text_;
+  std::streambuf* err_;
+  std::streambuf* log_;
+  std::streambuf* out_;
 };
 
 FileScan pre_check(Format format, const std::filesystem::path& file, const MappedFile& bytes) {
@@ -114,12 +126,7 @@ FileScan pre_check(Format format, const std::filesystem::path& file, const Mappe
     case Format::om: break;
   }
   FileScan scan = scan_om(file, bytes);
-  // The OM reader loops over the header's counts without looking for the end of the file:
-  // each vertex takes at least 12 bytes (its position), each face and edge at least 1.
-  const std::uint64_t edges = load<std::uint32_t>(bytes.data() + 12, false);
-  if (scan.vertices > bytes.size() / 12 || scan.faces > bytes.size() || edges > bytes.size())
-    fail(file, "truncated: header declares " + plural(scan.vertices, "vertex") + ", " + plural(scan.faces, "face") +
-                   " and " + plural(edges, "edge") + ", file has " + plural(bytes.size(), "byte"));
+  walk_om(file, bytes, {scan.vertices, scan.faces, load<std::uint32_t>(bytes.data() + 12, false)});
   return scan;
 }
 

@@ -8,7 +8,9 @@
 // forgotten while their data stays in the file. In binary files it finds the data by a fixed
 // offset from the token before "end_header", which is one byte off when that line is a
 // comment or ends in blanks. Binary coordinates must be float or double, colours anything but
-// double. A list count that is negative or huge makes it allocate without end. This check
+// double. A list count that is negative or huge makes it allocate without end, and a header
+// number it cannot read (the version, an element count) or a header without end_header makes
+// it loop for ever, printing "Unsupported keyword" to omlog. This check
 // refuses each of those with a message, and checks every number, count and index on the way.
 
 #include "io/openmesh_import_scan.hpp"
@@ -131,6 +133,10 @@ inline PlyHeader parse_ply_header(const std::filesystem::path& file, const Mappe
   else if (tokens[1] == "binary_little_endian") h.format = PlyHeader::Format::binary_le;
   else if (tokens[1] == "binary_big_endian") h.format = PlyHeader::Format::binary_be;
   else fail_at(file, line_no, "unsupported PLY format " + quote_token(tokens[1]));
+  // OpenMesh reads the version as a float and, should that fail, loops for ever on the header.
+  float version = 0;
+  if (parse_float(tokens[2], version) != FloatToken::ok)
+    fail_at(file, line_no, "malformed PLY version " + quote_token(tokens[2]));
   const bool binary = h.format != PlyHeader::Format::ascii;
 
   bool previous_is_data_line = true;  // element/property/format: OpenMesh's offset works after these

@@ -167,7 +167,10 @@ public:
   OpenMesh::BaseKernel* kernel() override { return &kernel_; }
 
   HalfedgeHandle add_edge(VertexHandle from, VertexHandle to) override {
-    if (!check_vertex(from, "an edge") || !check_vertex(to, "an edge")) return HalfedgeHandle{};
+    // Created even when a vertex is out of range (the import fails on `problem` afterwards):
+    // the reader restores edge properties by the header's count, which must match the kernel's.
+    check_vertex(from, "an edge");
+    check_vertex(to, "an edge");
     return kernel_.new_edge(from, to);
   }
   FaceHandle add_face(HalfedgeHandle h) override {
@@ -176,7 +179,7 @@ public:
   }
   void set_halfedge(VertexHandle v, HalfedgeHandle) override { check_vertex(v, "a halfedge"); }
   void set_next(HalfedgeHandle h, HalfedgeHandle next) override {
-    if (check_halfedge(h) && (next.idx() == -1 || check_halfedge(next))) kernel_.set_next_halfedge_handle(h, next);
+    if (check_halfedge(h) && check_halfedge(next)) kernel_.set_next_halfedge_handle(h, next);
   }
   void set_face(HalfedgeHandle h, FaceHandle f) override {
     if (check_halfedge(h)) kernel_.set_face_handle(h, f);  // faces may come later: checked in the walk
