@@ -252,6 +252,8 @@ TEST(ImportError, PlyConstructsOpenMeshWouldMisread) {
   // OpenMesh loops for ever on a version it cannot read as a number.
   EXPECT_IMPORT_ERROR(dir.write("v.ply", "ply\nformat ascii one\n" + v3 + "end_header\n"),
                       "v.ply:2: malformed PLY version 'one'");
+  EXPECT_IMPORT_ERROR(dir.write("w.ply", "ply\nformat ascii 1e500\n" + v3 + "end_header\n"),
+                      "w.ply:2: malformed PLY version '1e500'");
 }
 
 TEST(ImportError, OffFaceColoursWithoutAColourHeader) {

@@ -158,7 +158,9 @@ inline void expect_mesh_invariants(const Mesh& m) {
     for (const std::uint32_t i : t) ASSERT_LT(i, m.vertex_count());
   for (std::size_t k = 0; k + 1 < m.polygon_offsets.size(); ++k)
     ASSERT_GE(m.polygon_offsets[k + 1] - m.polygon_offsets[k], 3u);
-  if (!m.normals.empty()) EXPECT_EQ(m.normals.size(), m.vertex_count());
+  if (!m.normals.empty()) {
+    EXPECT_EQ(m.normals.size(), m.vertex_count());
+  }
 }
 
 }  // namespace quadvis::test

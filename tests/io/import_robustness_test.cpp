@@ -26,7 +26,9 @@ std::string om_seed(const TempDir& dir) {
   for (const Triangle& t : tetra_faces()) om.add_face(v[t[0]], v[t[1]], v[t[2]]);
   for (const auto vh : om.vertices()) om.set_normal(vh, {0, 0, 1});
   const auto p = dir.path() / "seed.om";
+  omlog().disable();  // the OM writer logs the bytes it wrote
   EXPECT_TRUE(OpenMesh::IO::write_mesh(om, p.string(), OpenMesh::IO::Options::VertexNormal));
+  omlog().enable();
   std::ifstream in(p, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }

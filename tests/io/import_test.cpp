@@ -3,6 +3,8 @@
 // import_real_mesh_test.cpp; mesh.cpp on its own: diagnose_test.cpp.)
 #include "io/import_fixtures.hpp"
 
+#include <cmath>
+
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
 
@@ -11,8 +13,8 @@ namespace {
 
 using Indices = std::vector<std::uint32_t>;
 
-// A square pyramid without its floor: one quad cannot be a triangle, so the fan and the kept
-// polygon are both visible. Vertices 0-3 the base square, 4 the apex.
+// A quad and two triangles of a square pyramid, consistently oriented (a halfedge mesh holds
+// them): the fan and the kept polygon are both visible. Vertices 0-3 a square, 4 the apex.
 const std::vector<Vec3f> kPyramid{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0.5f, 0.5f, 1}};
 
 void expect_pyramid(const Mesh& m) {
@@ -20,17 +22,20 @@ void expect_pyramid(const Mesh& m) {
   EXPECT_EQ(m.positions, kPyramid);
   ASSERT_EQ(m.polygon_count(), 3u);
   EXPECT_EQ(polygon(m, 0), (Indices{0, 1, 2, 3}));
-  EXPECT_EQ(polygon(m, 1), (Indices{0, 1, 4}));
-  EXPECT_EQ(polygon(m, 2), (Indices{1, 2, 4}));
+  EXPECT_EQ(polygon(m, 1), (Indices{1, 0, 4}));
+  EXPECT_EQ(polygon(m, 2), (Indices{2, 1, 4}));
   // The quad is fanned from its first corner for tracing; its triangles remember it.
   ASSERT_EQ(m.triangle_count(), 4u);
   EXPECT_EQ(m.triangles[0], (Triangle{0, 1, 2}));
   EXPECT_EQ(m.triangles[1], (Triangle{0, 2, 3}));
   EXPECT_EQ(m.triangle_polygon, (Indices{0, 0, 1, 2}));
+  EXPECT_EQ(m.diagnostics.halfedge_rejected_faces, 0u);
+  EXPECT_EQ(m.diagnostics.boundary_edges, 4u);
+  EXPECT_EQ(m.diagnostics.components, 1u);
 }
 
 constexpr const char* kPyramidOff =
-    "OFF\n5 3 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0.5 0.5 1\n4 0 1 2 3\n3 0 1 4\n3 1 2 4\n";
+    "OFF\n5 3 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0.5 0.5 1\n4 0 1 2 3\n3 1 0 4\n3 2 1 4\n";
 
 TEST(ImportFormat, OffAsciiKeepsPositionsAndPolygons) {
   TempDir dir;
@@ -39,12 +44,23 @@ TEST(ImportFormat, OffAsciiKeepsPositionsAndPolygons) {
   EXPECT_TRUE(m.normals.empty());
 }
 
+TEST(ImportFormat, NumbersReadAsOpenMeshReadsThem) {
+  TempDir dir;
+  // A leading '+' is a number; a value below float's range is zero (as iostream reads it, and
+  // so OpenMesh), while one above it is refused (see ImportError.NonFiniteCoordinates).
+  const Mesh m = io::read_mesh(dir.write("n.off", "OFF\n3 1 0\n+1 1e-50 -1e-500\n1.5 0 0\n0 .25 3.\n3 0 1 2\n"));
+  EXPECT_EQ(m.positions, (std::vector<Vec3f>{{1, 0, -0.0f}, {1.5f, 0, 0}, {0, 0.25f, 3}}));
+  EXPECT_TRUE(std::signbit(m.positions[0].z));
+  const Mesh o = io::read_mesh(dir.write("n.obj", "v +1 1e-50 -1e-500\nv 1.5 0 0\nv 0 .25 3.\nf 1 2 3\n"));
+  EXPECT_EQ(o.positions, m.positions);
+}
+
 TEST(ImportFormat, OffBinaryReadsTheSameMeshAsAscii) {
   TempDir dir;
   Bytes b;
   b.text("OFF BINARY\n").i32(5).i32(3).i32(0);
   for (const Vec3f& p : kPyramid) b.vec(p);
-  b.i32(4).i32(0).i32(1).i32(2).i32(3).i32(3).i32(0).i32(1).i32(4).i32(3).i32(1).i32(2).i32(4);
+  b.i32(4).i32(0).i32(1).i32(2).i32(3).i32(3).i32(1).i32(0).i32(4).i32(3).i32(2).i32(1).i32(4);
   expect_pyramid(io::read_mesh(dir.write("pyramid.off", b)));
 }
 
@@ -108,7 +124,7 @@ TEST(ImportFormat, PlyAsciiWithNormals) {
   std::string s = kPlyHeaderAscii;
   for (const Vec3f& p : kPyramid)
     s += std::to_string(p.x) + " " + std::to_string(p.y) + " " + std::to_string(p.z) + " 0 0 1 200\n";
-  s += "4 0 1 2 3 7\n3 0 1 4 7\n3 1 2 4 7\n0\n";
+  s += "4 0 1 2 3 7\n3 1 0 4 7\n3 2 1 4 7\n0\n";
   const Mesh m = io::read_mesh(dir.write("pyramid.ply", s));
   expect_pyramid(m);
   EXPECT_EQ(m.normals, std::vector<Vec3f>(5, Vec3f{0, 0, 1}));
@@ -124,8 +140,8 @@ std::string binary_pyramid_ply(bool big_endian) {
          "element edge 1\nproperty int vertex1\nend_header\n");
   for (const Vec3f& p : kPyramid) b.f64(p.x).f64(p.y).f64(p.z).f32(0).f32(0).f32(1).u8(200);
   b.u8(4).u32(0).u32(1).u32(2).u32(3).u8(7);
-  b.u8(3).u32(0).u32(1).u32(4).u8(7);
-  b.u8(3).u32(1).u32(2).u32(4).u8(7);
+  b.u8(3).u32(1).u32(0).u32(4).u8(7);
+  b.u8(3).u32(2).u32(1).u32(4).u8(7);
   b.i32(0);  // the edge element, after the faces
   return b.str();
 }
@@ -146,13 +162,13 @@ TEST(ImportFormat, PlyBinaryBigEndian) {
 
 void expect_merged_tetra(const Mesh& m) {
   expect_mesh_invariants(m);
-  // 12 triangle corners in the file, 4 distinct positions: one shared vertex each.
-  EXPECT_EQ(m.positions, tetra_positions());
+  // 12 triangle corners in the file, 4 distinct positions: one shared vertex each, numbered
+  // in the order the file first uses them (triangle 0 is 0, 2, 1).
+  const std::vector<Vec3f>& p = tetra_positions();
+  EXPECT_EQ(m.positions, (std::vector<Vec3f>{p[0], p[2], p[1], p[3]}));
   ASSERT_EQ(m.polygon_count(), 4u);
-  for (std::size_t k = 0; k < 4; ++k) {
-    const Triangle& t = tetra_faces()[k];
-    EXPECT_EQ(polygon(m, k), (Indices{t[0], t[1], t[2]}));
-  }
+  for (std::size_t k = 0; k < 4; ++k)
+    for (std::size_t c = 0; c < 3; ++c) EXPECT_EQ(m.positions[polygon(m, k)[c]], tetra_corners()[k][c]);
   EXPECT_TRUE(m.diagnostics.closed());
   EXPECT_EQ(m.diagnostics.components, 1u);
   EXPECT_EQ(m.diagnostics.halfedge_rejected_faces, 0u);
@@ -193,7 +209,7 @@ TEST(ImportFormat, StlTriangleWithCoincidentCornersIsKept) {
   t.push_back({Vec3f{0, 0, 0}, Vec3f{0, 0, 0}, Vec3f{1, 0, 0}});
   const Mesh m = io::read_mesh(dir.write("degenerate.stl", binary_stl(t)));
   ASSERT_EQ(m.polygon_count(), 5u);
-  EXPECT_EQ(polygon(m, 4), (Indices{0, 0, 1}));
+  EXPECT_EQ(polygon(m, 4), (Indices{0, 0, 2}));  // (1, 0, 0) is vertex 2 in first-use order
   EXPECT_EQ(m.diagnostics.repeated_index_faces, 1u);
   EXPECT_EQ(m.diagnostics.degenerate_triangles, 1u);
   EXPECT_TRUE(m.diagnostics.closed());  // its non-edges are not counted
@@ -207,8 +223,8 @@ std::filesystem::path write_om_pyramid(const TempDir& dir, bool with_normals) {
   std::vector<OmMesh::VertexHandle> v;
   for (const Vec3f& p : kPyramid) v.push_back(om.add_vertex({p.x, p.y, p.z}));
   om.add_face(std::vector<OmMesh::VertexHandle>{v[0], v[1], v[2], v[3]});
-  om.add_face(std::vector<OmMesh::VertexHandle>{v[0], v[1], v[4]});
-  om.add_face(std::vector<OmMesh::VertexHandle>{v[1], v[2], v[4]});
+  om.add_face(std::vector<OmMesh::VertexHandle>{v[1], v[0], v[4]});
+  om.add_face(std::vector<OmMesh::VertexHandle>{v[2], v[1], v[4]});
   OpenMesh::IO::Options options;
   if (with_normals) {
     om.request_vertex_normals();
@@ -216,7 +232,10 @@ std::filesystem::path write_om_pyramid(const TempDir& dir, bool with_normals) {
     options += OpenMesh::IO::Options::VertexNormal;
   }
   const std::filesystem::path p = dir.path() / "pyramid.om";
-  if (!OpenMesh::IO::write_mesh(om, p.string(), options)) ADD_FAILURE() << "OpenMesh could not write " << p;
+  omlog().disable();  // the OM writer logs the bytes it wrote
+  const bool written = OpenMesh::IO::write_mesh(om, p.string(), options);
+  omlog().enable();
+  if (!written) ADD_FAILURE() << "OpenMesh could not write " << p;
   return p;
 }
 

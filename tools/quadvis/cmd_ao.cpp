@@ -7,26 +7,21 @@
 #include "common.hpp"
 
 #include <quadvis/ao.hpp>
+#include <quadvis/csv.hpp>
 #include <quadvis/error.hpp>
 #include <quadvis/io.hpp>
 #include <quadvis/version.hpp>
 
 #include <fmt/core.h>
-#include <fmt/format.h>
 #include <nlohmann/json.hpp>
-
-#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <limits>
 #include <memory>
 #include <string>
-#include <system_error>
 #include <vector>
 
 namespace quadvis::cli {
@@ -35,7 +30,8 @@ namespace {
 namespace fs = std::filesystem;
 
 /// Above this the Hammersley coordinate (i + 0.5) / n, computed in float, no longer tells
-/// neighbouring samples apart (float has 24 bits), and one point's rays alone take gigabytes.
+/// neighbouring samples apart (a float has a 24-bit significand); and one point's rays, held at
+/// once by each worker, already take some 0.7 GB per thread at this count.
 constexpr long long kMaxSamples = 1LL << 24;
 
 struct AoCliOptions {
@@ -61,23 +57,6 @@ OutputFormat output_format(const std::string& output) {
   if (ext == ".csv") return OutputFormat::csv;
   throw InputError(output + ": unknown output extension '" + fs::path(output).extension().string() +
                    "' (expected .vtp .ply .obj .off .csv)");
-}
-
-/// The checks write_atomically makes again at the end, made here before any work.
-void check_output_path(const AoCliOptions& opt) {
-  const fs::path out(opt.output);
-  if (out.filename().empty()) throw InputError(opt.output + ": output path names a folder, not a file");
-  const fs::path folder = out.parent_path().empty() ? fs::path(".") : out.parent_path();
-  std::error_code ec;
-  const fs::file_status status = fs::status(folder, ec);
-  if (!fs::exists(status)) throw InputError(opt.output + ": output folder '" + folder.string() + "' does not exist");
-  if (!fs::is_directory(status)) throw InputError(opt.output + ": '" + folder.string() + "' is not a folder");
-  if (::access(folder.c_str(), W_OK | X_OK) != 0)
-    throw InputError(opt.output + ": output folder '" + folder.string() + "' is not writable");
-  if (fs::is_directory(out, ec)) throw InputError(opt.output + ": is a folder, not a file");
-  // SPEC.md: a run never touches its input.
-  if (fs::exists(out, ec) && fs::equivalent(out, opt.mesh, ec))
-    throw InputError(opt.output + ": is the input mesh; choose another output file");
 }
 
 AoOptions ao_options(const AoCliOptions& opt) {
@@ -118,7 +97,8 @@ std::vector<float> flatten(const std::vector<Vec3f>& v) {
   return out;
 }
 
-void write_vtp(const fs::path& out, const Mesh& mesh, const AoOptions& ao, const AoResult& result) {
+/// `max_distance` as the user gave it (the tracer's float would show 0.9 as 0.899999976).
+void write_vtp(const fs::path& out, const Mesh& mesh, const AoOptions& ao, double max_distance, const AoResult& result) {
   io::PolyData data = io::to_polydata(mesh);
   // One tuple per polygon with --per-face: the polys are the only cells, so cell k = polygon k.
   std::vector<io::DataArray>& arrays = ao.per_face ? data.cell_data : data.point_data;
@@ -129,7 +109,7 @@ void write_vtp(const fs::path& out, const Mesh& mesh, const AoOptions& ao, const
       {"samples", double(ao.samples)},
       // A string: a 64-bit seed does not fit a double, and a rounded seed would not reproduce the bake.
       {"seed", std::to_string(ao.seed)},
-      {"max_distance", double(ao.max_distance)},  // inf: unlimited
+      {"max_distance", max_distance},  // inf: unlimited
       {"normals", normals_used(ao, mesh)},
       {"per_face", ao.per_face ? 1.0 : 0.0},
       {"quadvis_version", std::string(kVersion)},
@@ -137,23 +117,18 @@ void write_vtp(const fs::path& out, const Mesh& mesh, const AoOptions& ao, const
   io::write_vtp(out, data);
 }
 
-void write_csv(const fs::path& out, const AoOptions& ao, const AoResult& result) {
-  fmt::memory_buffer text;
-  fmt::format_to(std::back_inserter(text), "{}\n", ao.bent_normals ? "id,ao,bent_x,bent_y,bent_z" : "id,ao");
-  // fmt never uses the locale unless asked ('L'): C-locale numbers; %.9g reads back as the same float.
-  for (std::size_t i = 0; i < result.ao.size(); ++i) {
-    if (ao.bent_normals) {
-      const Vec3f& b = result.bent_normals[i];
-      fmt::format_to(std::back_inserter(text), "{},{:.9g},{:.9g},{:.9g},{:.9g}\n", i, result.ao[i], b.x, b.y, b.z);
-    } else {
-      fmt::format_to(std::back_inserter(text), "{},{:.9g}\n", i, result.ao[i]);
+void write_ao_csv(const fs::path& out, const AoOptions& ao, const AoResult& result) {
+  io::write_csv(out, [&](io::CsvWriter& csv) {
+    static const std::vector<std::string> kAo{"id", "ao"}, kBent{"id", "ao", "bent_x", "bent_y", "bent_z"};
+    csv.header(ao.bent_normals ? kBent : kAo);
+    for (std::size_t i = 0; i < result.ao.size(); ++i) {
+      csv.integer(static_cast<std::int64_t>(i)).number(result.ao[i]);
+      if (ao.bent_normals) {
+        const Vec3f& b = result.bent_normals[i];
+        csv.number(b.x).number(b.y).number(b.z);
+      }
+      csv.end_row();
     }
-  }
-  io::write_atomically(out, [&](const fs::path& tmp) {
-    std::ofstream file(tmp, std::ios::binary | std::ios::trunc);
-    file.write(text.data(), static_cast<std::streamsize>(text.size()));
-    file.close();
-    if (!file) throw RunError(out.string() + ": cannot write the CSV file");
   });
 }
 
@@ -166,7 +141,8 @@ int run_ao(const AoCliOptions& opt) {
     throw InputError(opt.output + ": --bent-normals cannot be written to " + extension_of(opt.output) +
                      "; write .vtp or .csv");
   AoOptions ao = ao_options(opt);
-  check_output_path(opt);
+  const fs::path output(opt.output), mesh_path(opt.mesh);
+  io::check_output_paths({&output, 1}, {&mesh_path, 1});  // what write_atomically refuses at the end, now
 
   const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
   const Scene scene = load_scene(opt.mesh);
@@ -181,9 +157,9 @@ int run_ao(const AoCliOptions& opt) {
   progress.finish();
 
   switch (format) {
-    case OutputFormat::vtp: write_vtp(opt.output, scene.mesh, ao, result); break;
+    case OutputFormat::vtp: write_vtp(opt.output, scene.mesh, ao, opt.max_distance, result); break;
     case OutputFormat::dcc_mesh: io::write_mesh(opt.output, scene.mesh, result.ao, "ambient_occlusion"); break;
-    case OutputFormat::csv: write_csv(opt.output, ao, result); break;
+    case OutputFormat::csv: write_ao_csv(opt.output, ao, result); break;
   }
 
   double sum = 0;  // in index order: the same mean for any thread count
@@ -200,7 +176,7 @@ int run_ao(const AoCliOptions& opt) {
         {"points", result.ao.size()},
         {"samples", ao.samples},
         {"seed", ao.seed},
-        {"max_distance", std::isinf(ao.max_distance) ? nlohmann::json(nullptr) : nlohmann::json(ao.max_distance)},
+        {"max_distance", std::isinf(opt.max_distance) ? nlohmann::json(nullptr) : nlohmann::json(opt.max_distance)},
         {"normals", normals_used(ao, scene.mesh)},
         {"threads", limit.threads()},
         {"rays", result.rays},

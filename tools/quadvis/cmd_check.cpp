@@ -51,6 +51,7 @@ nlohmann::json agreement_json(const check::Agreement& a) {
           {"grazing", a.grazing},
           {"genuine", a.genuine},
           {"max_t_rel_error", a.max_t_rel_error},
+          {"max_t_rel_error_steep", a.max_t_rel_error_steep},
           {"seconds",
            {{"fast", a.fast_seconds()},
             {"fast_occluded", a.fast_occluded_seconds},
@@ -93,8 +94,8 @@ nlohmann::json disagreement_json(const check::Disagreement& d, const check::Chec
 }
 
 void print_row(const std::string& name, const check::Agreement& a) {
-  fmt::print("  {:<10}{:>9}{:>11}{:>11}{:>7}{:>11}{:>9}{:>9}{:>12.2e}\n", name, a.rays, a.occlusion_agree,
-             a.closest_agree, a.ties, a.t_agree, a.grazing, a.genuine, a.max_t_rel_error);
+  fmt::print("  {:<10}{:>9}{:>11}{:>11}{:>7}{:>11}{:>9}{:>9}{:>12.2e}{:>12.2e}\n", name, a.rays, a.occlusion_agree,
+             a.closest_agree, a.ties, a.t_agree, a.grazing, a.genuine, a.max_t_rel_error, a.max_t_rel_error_steep);
 }
 
 int run_check(const CheckOptions& opt) {
@@ -147,13 +148,15 @@ int run_check(const CheckOptions& opt) {
     fmt::print("{}: {} triangles, {} rays (seed {}), {} against {}, {} thread(s)\n", opt.mesh,
                scene.mesh.triangle_count(), set.rays.size(), opt.seed, scene.bvh->name(), oracle->name(),
                limit.threads());
-    fmt::print("  {:<10}{:>9}{:>11}{:>11}{:>7}{:>11}{:>9}{:>9}{:>12}\n", "family", "rays", "occlusion", "closest",
-               "ties", "t", "grazing", "genuine", "max t err");
+    fmt::print("  {:<10}{:>9}{:>11}{:>11}{:>7}{:>11}{:>9}{:>9}{:>12}{:>12}\n", "family", "rays", "occlusion", "closest",
+               "ties", "t", "grazing", "genuine", "max t err", "(steep)");
     for (std::size_t f = 0; f < family.size(); ++f) print_row(check::family_name(check::kRayFamilies[f]), family[f]);
     print_row("total", total);
     fmt::print("  (occlusion, closest, t: rays on which both agree; t within {:g} relative, ties within {:g};\n"
-               "   grazing: within {:g} float ulps of the largest magnitude of an edge, vertex or window end)\n",
-               compare.t_relative_tolerance, compare.tie_relative_tolerance, compare.grazing_ulps);
+               "   grazing: within {:g} float ulps of the largest magnitude of an edge, vertex or window end;\n"
+               "   max t err on agreeing triangles, (steep) where the ray is at least {:.1f} degrees off the plane)\n",
+               compare.t_relative_tolerance, compare.tie_relative_tolerance, compare.grazing_ulps,
+               90.0 - std::acos(check::kSteepCosine) * 180.0 / 3.14159265358979323846);
     auto rate = [&](double seconds) { return seconds > 0 ? 2e-6 * double(total.rays) / seconds : 0.0; };
     fmt::print("  time      {} {:.3f} s ({:.2f} Mrays/s, build {:.3f} s), {} {:.3f} s ({:.2f} Mrays/s, build {:.3f} s)\n",
                scene.bvh->name(), total.fast_seconds(), rate(total.fast_seconds()), scene.build_seconds,

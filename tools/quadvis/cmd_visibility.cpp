@@ -1,6 +1,205 @@
-// quadvis visibility: not yet written (a stub so the binary links while it is being built).
+// quadvis visibility MESH --viewpoints V.csv -o OUT.vtp [--mask M.csv]: which vertices each
+// viewpoint sees (SPEC.md §Definitions).
+//
+// Files written (README-level documentation of the formats):
+// - OUT.vtp: the mesh (its points and original polygons) with point data ViewCount (int32: how
+//   many viewpoints see the vertex), Normals (the vertex normals the facing test used) and, for
+//   at most 64 viewpoints, Visible_<k> (uint8 0/1: viewpoint k sees the vertex; k is the 0-based
+//   row of V.csv). More viewpoints: only ViewCount; the per-viewpoint answers go to --mask.
+// - OUT_viewpoints.vtp, beside it (always): the viewpoints as points with vertex cells, point data
+//   Viewpoint (int32 k, as in Visible_<k>) and SeenVertices (int32: vertices it sees), so ParaView
+//   shows the cameras and the coverage together.
+// - --mask M.csv: after a `#` comment line, header `vertex,mask`, one row per vertex in order: its
+//   index and its bitset as a space-free hexadecimal number, most significant digit first, padded
+//   to ceil(viewpoints / 4) digits, where bit k (value 2^k) set means viewpoint k sees the vertex:
+//   with 6 viewpoints, "05" = viewpoints 0 and 2. (Python: int(mask, 16) >> k & 1.) Streamed as
+//   vertices are done, so any number of viewpoints fits in memory.
+//
+// Everything that can be refused is refused before the mesh is read and anything is traced.
 #include "command.hpp"
+#include "common.hpp"
+
+#include <quadvis/csv.hpp>
+#include <quadvis/error.hpp>
+#include <quadvis/io.hpp>
+#include <quadvis/los.hpp>
+#include <quadvis/version.hpp>
+#include <quadvis/visibility.hpp>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
 
 namespace quadvis::cli {
-void add_visibility(CLI::App&, Runner&) {}
+namespace {
+
+namespace fs = std::filesystem;
+
+struct VisibilityCliOptions {
+  std::string mesh, viewpoints, output, mask;
+  std::optional<float> epsilon;
+  bool no_facing = false;
+  int threads = 0;
+  bool json = false;
+  bool quiet = false;
+};
+
+std::vector<float> flatten(const std::vector<Vec3f>& v) {
+  std::vector<float> out;
+  out.reserve(3 * v.size());
+  for (const Vec3f& x : v) out.insert(out.end(), {x.x, x.y, x.z});
+  return out;
+}
+
+std::vector<io::FieldEntry> field_data(const VisibilityCliOptions& opt, float epsilon, std::size_t viewpoints) {
+  return {{"command", std::string("visibility")},
+          {"mesh", opt.mesh},
+          {"viewpoints", double(viewpoints)},
+          {"epsilon", double(epsilon)},
+          {"facing", opt.no_facing ? 0.0 : 1.0},
+          {"quadvis_version", std::string(kVersion)}};
+}
+
+void write_mesh_vtp(const fs::path& out, const VisibilityCliOptions& opt, const Mesh& mesh, std::size_t viewpoints,
+                    VisibilityResult& r) {
+  io::PolyData data = io::to_polydata(mesh);
+  data.point_data.push_back({"ViewCount", 1, r.view_count});
+  data.point_data.push_back({"Normals", 3, flatten(r.normals)});
+  for (std::size_t k = 0; k < r.visible.size(); ++k)
+    data.point_data.push_back({"Visible_" + std::to_string(k), 1, std::move(r.visible[k])});
+  data.field_data = field_data(opt, r.epsilon, viewpoints);
+  io::write_vtp(out, data);
+}
+
+void write_viewpoints_vtp(const fs::path& out, const VisibilityCliOptions& opt, const std::vector<Vec3f>& viewpoints,
+                          const VisibilityResult& r) {
+  io::PolyData data;
+  data.points = viewpoints;
+  std::vector<std::int32_t> index(viewpoints.size());
+  for (std::size_t k = 0; k < viewpoints.size(); ++k) {
+    data.verts.add({std::uint32_t(k)});
+    index[k] = std::int32_t(k);
+  }
+  data.point_data = {{"Viewpoint", 1, std::move(index)}, {"SeenVertices", 1, r.seen_vertices}};
+  data.field_data = field_data(opt, r.epsilon, viewpoints.size());
+  io::write_vtp(out, data);
+}
+
+/// The bits of one vertex as the mask file's hexadecimal digits (format at the top of the file).
+void append_hex(std::string& out, std::span<const std::uint64_t> words, std::size_t digits) {
+  static constexpr char kHex[] = "0123456789abcdef";
+  for (std::size_t d = digits; d-- > 0;) out += kHex[(words[d / 16] >> (4 * (d % 16))) & 0xF];
+}
+
+int run_visibility(const VisibilityCliOptions& opt) {
+  if (extension_of(opt.output) != ".vtp")
+    throw InputError(opt.output + ": visibility writes the mesh with its arrays as VTK; give -o a .vtp name");
+  const fs::path viewpoints_out = io::sibling_path(opt.output, "viewpoints");
+  std::vector<fs::path> outputs{opt.output, viewpoints_out};
+  if (!opt.mask.empty()) {
+    if (extension_of(opt.mask) != ".csv") throw InputError(opt.mask + ": --mask writes CSV; give it a .csv name");
+    outputs.push_back(opt.mask);
+  }
+  io::check_output_paths(outputs, std::vector<fs::path>{opt.mesh, opt.viewpoints});
+  if (opt.epsilon) check_epsilon(*opt.epsilon);
+
+  const io::CsvTable table = io::read_csv(opt.viewpoints, 3);
+  std::vector<Vec3f> viewpoints(table.rows());
+  for (std::size_t r = 0; r < table.rows(); ++r)
+    viewpoints[r] = {float(table.at(r, 0)), float(table.at(r, 1)), float(table.at(r, 2))};
+
+  const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
+  const Scene scene = load_scene(opt.mesh);
+  Aabb box = bounds(scene.mesh);
+  for (const Vec3f& v : viewpoints) box.extend(v);
+  if (!is_finite(box.extent()))
+    throw InputError(opt.viewpoints + ": viewpoints too far from the mesh for 32-bit floats (differences overflow)");
+
+  VisibilityOptions vis;
+  vis.epsilon = opt.epsilon;
+  vis.facing = !opt.no_facing;
+  Progress progress("visibility", opt.quiet);
+  if (progress.enabled()) vis.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
+  const auto start = std::chrono::steady_clock::now();
+  VisibilityResult result;
+  if (opt.mask.empty()) {
+    result = visibility(*scene.bvh, scene.mesh, viewpoints, vis);
+  } else {
+    io::write_csv(opt.mask, [&](io::CsvWriter& w) {
+      w.comment(fmt::format("bit k of mask (hexadecimal, most significant digit first) set: viewpoint k "
+                            "(0-based row of {}) sees the vertex", opt.viewpoints));
+      const std::vector<std::string> header{"vertex", "mask"};
+      w.header(header);
+      const std::size_t digits = (viewpoints.size() + 3) / 4;
+      std::string hex;
+      result = visibility(*scene.bvh, scene.mesh, viewpoints, vis, [&](const VisibilityBlock& b) {
+        for (std::size_t i = 0; i < b.count; ++i) {
+          hex.clear();
+          append_hex(hex, b.bits.subspan(i * b.words_per_vertex, b.words_per_vertex), digits);
+          w.integer(std::int64_t(b.first + i)).text(hex).end_row();
+        }
+      });
+    });
+  }
+  const double seconds = seconds_since(start);
+  progress.finish();
+
+  write_mesh_vtp(opt.output, opt, scene.mesh, viewpoints.size(), result);
+  write_viewpoints_vtp(viewpoints_out, opt, viewpoints, result);
+
+  const double fraction = result.pairs ? double(result.seen) / double(result.pairs) : 0.0;
+  const double mrays = seconds > 0 ? double(result.traced) / seconds * 1e-6 : 0.0;
+  if (opt.json) {
+    nlohmann::json j{{"mesh", opt.mesh},
+                     {"output", opt.output},
+                     {"viewpoints_output", viewpoints_out.string()},
+                     {"vertices", scene.mesh.vertex_count()},
+                     {"viewpoints", viewpoints.size()},
+                     {"pairs", result.pairs},
+                     {"segments_traced", result.traced},
+                     {"visible", result.seen},
+                     {"visible_fraction", fraction},
+                     {"facing", !opt.no_facing},
+                     {"epsilon", result.epsilon},
+                     {"threads", limit.threads()},
+                     {"load_seconds", scene.load_seconds},
+                     {"build_seconds", scene.build_seconds},
+                     {"seconds", seconds},
+                     {"mrays_per_second", mrays}};
+    if (!opt.mask.empty()) j["mask"] = opt.mask;
+    fmt::print("{}\n", j.dump(2));
+  } else if (!opt.quiet) {
+    fmt::print("{}: {} vertices x {} viewpoints, {} pairs seen ({:.2f}%), {} rays traced in {:.3f} s "
+               "({:.2f} Mrays/s, {} threads)\n",
+               opt.mesh, scene.mesh.vertex_count(), viewpoints.size(), result.seen, 100.0 * fraction, result.traced,
+               seconds, mrays, limit.threads());
+    fmt::print("written to {} and {}\n", opt.output, viewpoints_out.string());
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_visibility(CLI::App& app, Runner& run) {
+  auto opt = std::make_shared<VisibilityCliOptions>();
+  CLI::App* cmd = app.add_subcommand("visibility", "which vertices each viewpoint sees, and how many see each vertex");
+  cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om)")->required();
+  cmd->add_option("--viewpoints", opt->viewpoints, "viewpoints, one a row: x,y,z (optional leading id)")->required();
+  cmd->add_option("-o,--output", opt->output, "output .vtp (viewpoints also in OUT_viewpoints.vtp)")->required();
+  cmd->add_flag("--no-facing", opt->no_facing, "count a vertex seen even when its normal faces away");
+  cmd->add_option("--epsilon", opt->epsilon, "ignore hits this close to either end (default: 1e-6 x bounding-box diagonal)");
+  cmd->add_option("--mask", opt->mask, "also every vertex's viewpoints as a hexadecimal bitset (.csv)");
+  add_threads_option(*cmd, opt->threads);
+  cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
+  cmd->add_flag("--quiet", opt->quiet, "no progress bar, no summary");
+  cmd->callback([opt, &run] { run = [opt] { return run_visibility(*opt); }; });
+}
+
 }  // namespace quadvis::cli

@@ -121,9 +121,18 @@ Classification classify(const Proximity& p, double grazing_ulps = kGrazingUlps);
 // ---------------------------------------------------------------------------------------------
 // Comparing two tracers
 
+/// Hits with |cos(normal, dir)| at least this (the ray at least ≈ 5.7° off the triangle's
+/// plane) count as steep for Agreement::max_t_rel_error_steep.
+inline constexpr double kSteepCosine = 0.1;
+
 struct CompareOptions {
-  double t_relative_tolerance = 1e-5;    ///< t agrees when |t_f − t_o| ≤ this · max(|t_f|, |t_o|)
-  double tie_relative_tolerance = 1e-6;  ///< different triangles at t this close are a tie (agreement)
+  /// t agrees when |t_f − t_o|·|dir| ≤ this · D, D = the larger of |t|·|dir| and the distance
+  /// from the origin to the farthest vertex of the triangles hit: the scale of the watertight
+  /// test's arithmetic (it works on vertices minus origin). For triangles small next to their
+  /// distance, D ≈ t·|dir| and this is the plain |Δt|/t; it differs for hits near the
+  /// origin on large triangles, where t is only accurate to a few u·D.
+  double t_relative_tolerance = 1e-5;
+  double tie_relative_tolerance = 1e-6;  ///< different triangles at t this close (same measure) are a tie
   double grazing_ulps = kGrazingUlps;    ///< k of the grazing tolerance
   std::size_t max_worst = 20;            ///< how many disagreements Agreement::worst keeps
   std::size_t chunk = 1024;              ///< rays per parallel task
@@ -144,7 +153,7 @@ struct Disagreement {
   Proximity contested;
   /// contested.relative(): distance to the nearest edge, vertex or window end over M.
   double distance_to_edge_relative = std::numeric_limits<double>::infinity();
-  double t_relative_error = 0.0;  ///< of the two closest hits, when both hit
+  double t_relative_error = 0.0;  ///< of the two closest hits, when both hit (CompareOptions' measure)
 };
 
 /// How the answers of two tracers compare on one set of rays.
@@ -156,9 +165,13 @@ struct Agreement {
   std::size_t t_agree = 0;          ///< intersect(): both miss, or both hit within t_relative_tolerance
   std::size_t grazing = 0;          ///< rays with a disagreement classified grazing
   std::size_t genuine = 0;          ///< rays with a disagreement classified genuine
-  /// The largest relative t difference where both tracers name the same closest triangle
-  /// (or a tie): how accurate the fast tracer's t is.
+  /// The largest relative t difference (CompareOptions' measure) where both tracers name the
+  /// same closest triangle (or a tie): how accurate the fast tracer's t is.
   double max_t_rel_error = 0.0;
+  /// The same over the hits that meet their triangle steeply, |cos(normal, dir)| ≥
+  /// kSteepCosine: the t accuracy away from grazing angles, where a float t is ill-conditioned
+  /// (t_proximity()) and max_t_rel_error can exceed the t tolerance without any error.
+  double max_t_rel_error_steep = 0.0;
   /// Wall-clock seconds of each tracer's pass over the rays (parallel): occluded, then intersect.
   double fast_occluded_seconds = 0.0, fast_intersect_seconds = 0.0;
   double oracle_occluded_seconds = 0.0, oracle_intersect_seconds = 0.0;

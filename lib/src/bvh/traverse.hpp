@@ -189,23 +189,22 @@ inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
     unsigned mask = box_test(r, node, ray.tnear, tfar, entry);
     if (!mask) continue;
     entry.store(entry_dist);
-    // Leaves are tested at once; inner children are pushed (far first for closest hit).
-    Entry inner[4];
-    int n_inner = 0;
+    // Leaves are tested at once; inner children go straight onto the stack.
+    const int first = top;
     for (unsigned m = mask; m; m &= m - 1) {
       const int i = std::countr_zero(m);
       const std::uint32_t child = node.child[i];
       if (!(child & kLeafBit)) {
-        inner[n_inner++] = {child, entry_dist[i]};
+        stack[top++] = {child, entry_dist[i]};
         continue;
       }
       const Tri4* block = bvh.blocks + (child & ~kLeafBit);
       for (unsigned b = 0; b < node.blocks[i]; ++b, ++block) {
         unsigned hits = triangle_test(r, *block, tfar, t, u, v);
+        if (AnyHit && hits) return true;
         for (; hits; hits &= hits - 1) {
           const int k = std::countr_zero(hits);
           const std::uint32_t id = block->id[k];
-          if (AnyHit) return true;
           if (!found || t[k] < best->t || (t[k] == best->t && id < best->triangle)) {
             *best = {t[k], id, u[k], v[k]};
             found = true;
@@ -214,14 +213,15 @@ inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
         }
       }
     }
-    if (AnyHit || n_inner <= 1) {
-      for (int k = 0; k < n_inner; ++k) stack[top++] = inner[k];
-      continue;
+    // Closest hit: insertion sort of the pushed children by entry distance, descending, so the
+    // nearest is popped first and prunes the rest. (Any hit: sorting made AO rays visit more
+    // nodes — callgrind on armadillo — as the boxes around a ray's origin all tie at entry 0.)
+    for (int a = first + 1; !AnyHit && a < top; ++a) {
+      const Entry x = stack[a];
+      int b = a;
+      for (; b > first && stack[b - 1].dist < x.dist; --b) stack[b] = stack[b - 1];
+      stack[b] = x;
     }
-    // Insertion sort by entry distance, descending, so the nearest is popped first.
-    for (int a = 1; a < n_inner; ++a)
-      for (int b = a; b > 0 && inner[b - 1].dist < inner[b].dist; --b) std::swap(inner[b - 1], inner[b]);
-    for (int k = 0; k < n_inner; ++k) stack[top++] = inner[k];
   }
   return found;
 }

@@ -18,10 +18,19 @@
 namespace quadvis::check {
 namespace {
 
-/// |a − b| relative to the larger magnitude; 0 when both are 0.
-double relative_difference(double a, double b) {
-  const double scale = std::max(std::fabs(a), std::fabs(b));
-  return scale > 0 ? std::fabs(a - b) / scale : 0.0;
+/// The difference of two closest hits' t, relative to the scale the float computation works
+/// at: D = the larger of |t|·|dir| and the distance from the ray's origin to the farthest
+/// vertex of either triangle. The watertight test computes t from the vertices minus the
+/// origin, so its rounding is a few u·D (over the cosine to the plane), not a few u·t: a hit
+/// close to the origin on a large triangle has a t accurate to u·D, which |Δt|/t would call
+/// a large error. For a triangle small next to its distance, D ≈ t·|dir| and this is |Δt|/t.
+double t_difference(const Mesh& mesh, const Ray& ray, const Hit& a, const Hit& b) {
+  const Vec3d o = to_double(ray.origin);
+  const double len = length(to_double(ray.dir));
+  double scale = std::max(std::fabs(double(a.t)), std::fabs(double(b.t))) * len;
+  for (const std::uint32_t id : {a.triangle, b.triangle})
+    for (const std::uint32_t v : mesh.triangles[id]) scale = std::max(scale, length(to_double(mesh.positions[v]) - o));
+  return scale > 0 ? std::fabs(double(a.t) - double(b.t)) * len / scale : 0.0;
 }
 
 /// Worst first (check.hpp, Agreement::worst): genuine, then farther from an edge, then larger
@@ -37,6 +46,16 @@ bool worse(const Disagreement& a, const Disagreement& b) {
 void keep_worst(std::vector<Disagreement>& list, std::size_t max_worst) {
   std::sort(list.begin(), list.end(), worse);
   if (list.size() > max_worst) list.resize(max_worst);
+}
+
+/// True when `ray` meets triangle `id` at |cos(normal, dir)| ≥ kSteepCosine.
+bool steep(const Mesh& mesh, const Ray& ray, std::uint32_t id) {
+  const Triangle& t = mesh.triangles[id];
+  const Vec3d a = to_double(mesh.positions[t[0]]);
+  const Vec3d n = cross(to_double(mesh.positions[t[1]]) - a, to_double(mesh.positions[t[2]]) - a);
+  const Vec3d d = to_double(ray.dir);
+  const double scale = length(n) * length(d);
+  return scale > 0 && std::fabs(dot(n, d)) >= kSteepCosine * scale;
 }
 
 /// Runs body(begin, end) over [0, n) in parallel chunks; returns the wall-clock seconds.
@@ -118,7 +137,7 @@ Agreement compare_tracers(const Tracer& fast, const Tracer& oracle, const Mesh& 
     if (!f.hit() && !o.hit()) {
       closest_ok = t_ok = true;
     } else if (f.hit() && o.hit()) {
-      t_error = relative_difference(f.t, o.t);
+      t_error = t_difference(mesh, rays[i], f, o);
       t_ok = t_error <= opt.t_relative_tolerance;
       if (f.triangle == o.triangle) {
         closest_ok = true;
@@ -128,7 +147,11 @@ Agreement compare_tracers(const Tracer& fast, const Tracer& oracle, const Mesh& 
         closest_ok = true;
         ++a.ties;
       }
-      if (closest_ok) a.max_t_rel_error = std::max(a.max_t_rel_error, t_error);
+      if (closest_ok) {
+        a.max_t_rel_error = std::max(a.max_t_rel_error, t_error);
+        if (t_error > a.max_t_rel_error_steep && steep(mesh, rays[i], o.triangle))
+          a.max_t_rel_error_steep = t_error;
+      }
     }
     a.occlusion_agree += occlusion_ok;
     a.closest_agree += closest_ok;
@@ -187,6 +210,7 @@ void accumulate(Agreement& total, const Agreement& part, std::size_t ray_offset,
   total.grazing += part.grazing;
   total.genuine += part.genuine;
   total.max_t_rel_error = std::max(total.max_t_rel_error, part.max_t_rel_error);
+  total.max_t_rel_error_steep = std::max(total.max_t_rel_error_steep, part.max_t_rel_error_steep);
   total.fast_occluded_seconds += part.fast_occluded_seconds;
   total.fast_intersect_seconds += part.fast_intersect_seconds;
   total.oracle_occluded_seconds += part.oracle_occluded_seconds;

@@ -149,6 +149,16 @@ inline std::string_view without_plus(std::string_view s) {
 /// How a token read as a float coordinate turned out.
 enum class FloatToken { ok, not_a_number, non_finite };
 
+/// For a number token out of a type's range: true when it is too small (underflow), false when
+/// too large. Long double first; beyond even its range, the exponent's sign decides.
+inline bool underflows(std::string_view s) {
+  long double wide = 0;
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), wide);
+  if (ec == std::errc() && end == s.data() + s.size()) return std::fabs(wide) < 1;
+  const std::size_t e = s.find_last_of("eE");
+  return e != std::string_view::npos && e + 1 < s.size() && s[e + 1] == '-';
+}
+
 /// Parses a whole token as float the way iostream >> float would round it (both are correctly
 /// rounded). iostream fails on nan/inf and on values beyond float range (OpenMesh then goes on
 /// with stale values), so those are reported as non-finite; values too small for float read as
@@ -158,13 +168,9 @@ inline FloatToken parse_float(std::string_view token, float& value) {
   const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), value);
   if (end != s.data() + s.size()) return FloatToken::not_a_number;
   if (ec == std::errc::result_out_of_range) {
-    double wide = 0;  // tells underflow from overflow
-    std::from_chars(s.data(), s.data() + s.size(), wide);
-    if (std::isfinite(wide) && std::fabs(wide) < 1) {
-      value = std::signbit(wide) ? -0.0f : 0.0f;
-      return FloatToken::ok;
-    }
-    return FloatToken::non_finite;
+    if (!underflows(s)) return FloatToken::non_finite;
+    value = s[0] == '-' ? -0.0f : 0.0f;
+    return FloatToken::ok;
   }
   if (ec != std::errc()) return FloatToken::not_a_number;
   return std::isfinite(value) ? FloatToken::ok : FloatToken::non_finite;
@@ -177,10 +183,13 @@ inline FloatToken parse_double_as_float(std::string_view token, float& value) {
   const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), wide);
   if (end != s.data() + s.size() || (ec != std::errc() && ec != std::errc::result_out_of_range))
     return FloatToken::not_a_number;
-  if (ec == std::errc::result_out_of_range || !std::isfinite(wide) || std::fabs(wide) > 3.4028234663852886e38)
-    return FloatToken::non_finite;  // out of double range: iostream fails, OpenMesh skips the line
+  if (ec == std::errc::result_out_of_range) {
+    if (!underflows(s)) return FloatToken::non_finite;  // iostream fails: OpenMesh skips the line
+    wide = s[0] == '-' ? -0.0 : 0.0;
+  }
+  if (!std::isfinite(wide) || std::fabs(wide) > 3.4028234663852886e38) return FloatToken::non_finite;
   value = static_cast<float>(wide);
-  return std::isfinite(value) ? FloatToken::ok : FloatToken::non_finite;
+  return FloatToken::ok;
 }
 
 /// Parses a whole token as a (possibly signed) integer; false when it is not one.

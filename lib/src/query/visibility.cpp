@@ -8,6 +8,7 @@
 #include <array>
 #include <atomic>
 #include <bit>
+#include <optional>
 
 namespace quadvis {
 
@@ -71,7 +72,7 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
           }
           // The ε window at v's end is not enough on its own: t is computed from the viewpoint,
           // so the rounding of a hit at v grows with the viewpoint's distance and, for a
-          // viewpoint far away (≳ 10 mesh diagonals at the default ε), escapes the window — v's
+          // viewpoint far away (beyond a few mesh diagonals at the default ε), escapes the window — v's
           // own triangles would then block it. Skipping the triangles incident to v is exact,
           // not a loss: each lies in a plane through v, which the line c→v meets only at v
           // (or contains, when the ray grazes it edge-on and no watertight test reports a hit).
