@@ -7,4 +7,5 @@ $SUDO apt-get update -qq
 $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
   build-essential cmake g++ pkg-config \
   libopenmesh-dev libcgal-dev libcgal-demo libvtk9-dev libtbb-dev \
-  libcli11-dev libfmt-dev nlohmann-json3-dev zlib1g-dev libgtest-dev >/dev/null
+  libcli11-dev libfmt-dev nlohmann-json3-dev zlib1g-dev libgtest-dev \
+  libembree-dev >/dev/null
