@@ -1,10 +1,12 @@
 // Mesh basics and import diagnostics. Core layer: plain arrays only, no OpenMesh/VTK/CGAL.
 //
-// Everything in diagnose() is sort- or union-find-based and linear in memory, so that a
-// 10M-triangle mesh is diagnosed in seconds: no std::map per edge, no per-vertex vectors.
+// diagnose() is built on counting sorts by vertex (linear time and memory) followed by work
+// local to each vertex, run in parallel; no std::map per edge, no global comparison sort.
+// Every count is a sum over vertices, so it is the same whatever the number of threads.
 #include <quadvis/mesh.hpp>
 
-#include <tbb/parallel_sort.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <cstdint>
@@ -19,8 +21,8 @@ void Mesh::add_polygon(const std::uint32_t* indices, std::size_t count) {
   const auto polygon = static_cast<std::uint32_t>(polygon_count());
   polygon_indices.insert(polygon_indices.end(), indices, indices + count);
   polygon_offsets.push_back(static_cast<std::uint32_t>(polygon_indices.size()));
-  // Fan from the first corner: exact for convex polygons, and it keeps every original
-  // corner a triangle corner (so per-vertex results need no remapping).
+  // Fan from the first corner: a valid triangulation of convex polygons (the usual case for
+  // quads), and it adds no vertex, so per-vertex results need no remapping.
   for (std::size_t k = 1; k + 1 < count; ++k) {
     triangles.push_back({indices[0], indices[k], indices[k + 1]});
     triangle_polygon.push_back(polygon);
@@ -50,6 +52,11 @@ public:
   explicit DisjointSets(std::size_t n) : parent_(n), size_(n, 1) {
     std::iota(parent_.begin(), parent_.end(), std::uint32_t{0});
   }
+  void reset(std::size_t n) {
+    parent_.resize(n);
+    size_.assign(n, 1);
+    std::iota(parent_.begin(), parent_.end(), std::uint32_t{0});
+  }
   std::uint32_t find(std::uint32_t x) {
     while (parent_[x] != x) {
       parent_[x] = parent_[parent_[x]];
@@ -57,13 +64,15 @@ public:
     }
     return x;
   }
-  void unite(std::uint32_t a, std::uint32_t b) {
+  /// True when a and b were in different sets.
+  bool unite(std::uint32_t a, std::uint32_t b) {
     a = find(a);
     b = find(b);
-    if (a == b) return;
+    if (a == b) return false;
     if (size_[a] < size_[b]) std::swap(a, b);
     parent_[b] = a;
     size_[a] += size_[b];
+    return true;
   }
 
 private:
@@ -71,129 +80,142 @@ private:
   std::vector<std::uint32_t> size_;
 };
 
-/// One side of an undirected edge of a triangle: the edge (lo, hi) and the triangle using it.
-struct EdgeUse {
-  std::uint32_t lo, hi, triangle;
-  std::uint64_t key() const { return (std::uint64_t{lo} << 32) | hi; }
+/// Counts summed over vertices; combined across threads by addition, so the totals do not
+/// depend on how TBB splits the work.
+struct VertexCounts {
+  std::size_t boundary_edges = 0, non_manifold_edges = 0, non_manifold_vertices = 0;
+  VertexCounts& operator+=(const VertexCounts& o) {
+    boundary_edges += o.boundary_edges;
+    non_manifold_edges += o.non_manifold_edges;
+    non_manifold_vertices += o.non_manifold_vertices;
+    return *this;
+  }
 };
 
-/// Corner slot of vertex v in triangle t (v must be one of its corners).
-std::uint32_t corner_of(const Mesh& mesh, std::uint32_t t, std::uint32_t v) {
-  const Triangle& tri = mesh.triangles[t];
-  const std::uint32_t k = tri[0] == v ? 0u : (tri[1] == v ? 1u : 2u);
-  return 3 * t + k;
-}
-
-/// Edge statistics, and fan count per vertex, in one pass over the sorted edge uses.
+/// Edge statistics and fans per vertex, from each vertex's "link": for every triangle at v, the
+/// pair of its other two corners. An edge (v, w) with v < w is used by as many triangles as w
+/// appears in v's link; the fans around v are the connected components of the link graph
+/// (triangles sharing an edge at v share a link vertex). Building the link lists is one counting
+/// sort by vertex; everything after is local to a vertex, so it runs in parallel without a
+/// global sort or a map per edge.
 ///
 /// Decision: edges are counted over the tracing triangles, on vertex indices as stored,
-/// skipping triangles that name a vertex twice. Those are zero-area and their "edges"
-/// (one of zero length, one doubled) are no adjacency; counting them would turn a face
-/// like (a, b, b) into a false non-manifold or boundary edge. Zero-area triangles with
-/// three distinct vertices (slivers) are counted: they still join their neighbours, and
-/// leaving them out would open fake holes in an otherwise closed mesh.
-/// Polygon diagonals introduced by the fan appear in two triangles, so they count as
-/// ordinary interior edges and do not disturb boundary or non-manifold counts.
+/// skipping triangles that name a vertex twice. Those are zero-area and their "edges" (one of
+/// zero length, one doubled) are no adjacency; counting them would turn a face like (a, b, b)
+/// into a false non-manifold or boundary edge. Zero-area triangles with three distinct vertices
+/// (slivers) are counted: they still join their neighbours, and leaving them out would open fake
+/// holes in an otherwise closed mesh. Polygon diagonals introduced by the fan appear in two
+/// triangles, so they count as ordinary interior edges.
 void diagnose_edges(const Mesh& mesh, MeshDiagnostics& d) {
-  std::vector<EdgeUse> uses;
-  uses.reserve(3 * mesh.triangles.size());
-  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
-    const Triangle& tri = mesh.triangles[t];
-    if (has_repeated_index(tri)) continue;
-    for (int k = 0; k < 3; ++k) {
-      const std::uint32_t a = tri[k], b = tri[(k + 1) % 3];
-      uses.push_back({std::min(a, b), std::max(a, b), static_cast<std::uint32_t>(t)});
-    }
+  const std::size_t nv = mesh.positions.size();
+  std::vector<std::size_t> start(nv + 1, 0);
+  for (const Triangle& t : mesh.triangles) {
+    if (has_repeated_index(t)) continue;
+    for (const std::uint32_t v : t) ++start[v + 1];
   }
-  // Sorting by (edge, triangle) is a total order, so the result (and every count derived
-  // from it) is the same whatever the thread count.
-  tbb::parallel_sort(uses.begin(), uses.end(), [](const EdgeUse& x, const EdgeUse& y) {
-    return x.key() != y.key() ? x.key() < y.key() : x.triangle < y.triangle;
-  });
-
-  // Corners around a vertex belong to one fan when their triangles are linked through edges
-  // at that vertex; union the corners of the triangles sharing each edge, at both ends.
-  DisjointSets corners(3 * mesh.triangles.size());
-  for (std::size_t i = 0; i < uses.size();) {
-    std::size_t j = i + 1;
-    while (j < uses.size() && uses[j].key() == uses[i].key()) ++j;
-    const std::size_t n = j - i;
-    if (n == 1) ++d.boundary_edges;
-    if (n > 2) ++d.non_manifold_edges;
-    for (std::size_t k = i + 1; k < j; ++k) {
-      for (const std::uint32_t v : {uses[i].lo, uses[i].hi})
-        corners.unite(corner_of(mesh, uses[i].triangle, v), corner_of(mesh, uses[k].triangle, v));
-    }
-    i = j;
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  struct Link {
+    std::uint32_t a, b;
+  };
+  std::vector<Link> links(start[nv]);
+  for (const Triangle& t : mesh.triangles) {  // start[v] runs to the end of v's list ...
+    if (has_repeated_index(t)) continue;
+    links[start[t[0]]++] = {t[1], t[2]};
+    links[start[t[1]]++] = {t[2], t[0]};
+    links[start[t[2]]++] = {t[0], t[1]};
   }
-
-  // A vertex whose corners fall into two or more sets has two or more fans. The first set
-  // seen per vertex is remembered; any corner in another set marks the vertex.
-  constexpr std::uint32_t kNone = UINT32_MAX;
-  std::vector<std::uint32_t> first_fan(mesh.positions.size(), kNone);
-  std::vector<std::uint8_t> several_fans(mesh.positions.size(), 0);
-  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
-    const Triangle& tri = mesh.triangles[t];
-    if (has_repeated_index(tri)) continue;
-    for (std::uint32_t k = 0; k < 3; ++k) {
-      const std::uint32_t fan = corners.find(static_cast<std::uint32_t>(3 * t + k));
-      std::uint32_t& first = first_fan[tri[k]];
-      if (first == kNone)
-        first = fan;
-      else if (first != fan)
-        several_fans[tri[k]] = 1;
-    }
-  }
-  d.non_manifold_vertices = static_cast<std::size_t>(std::count(several_fans.begin(), several_fans.end(), 1));
+  std::copy_backward(start.begin(), start.end() - 1, start.end());  // ... and is moved back
+  start[0] = 0;
+  const VertexCounts total = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, nv, 4096), VertexCounts{},
+      [&](const tbb::blocked_range<std::size_t>& range, VertexCounts counts) {
+        std::vector<std::uint32_t> around;  // link vertices, with repeats
+        std::vector<std::uint32_t> ids;     // distinct link vertices
+        DisjointSets fans(0);
+        for (std::size_t v = range.begin(); v != range.end(); ++v) {
+          if (start[v] == start[v + 1]) continue;
+          around.clear();
+          for (std::size_t i = start[v]; i < start[v + 1]; ++i) around.insert(around.end(), {links[i].a, links[i].b});
+          std::sort(around.begin(), around.end());
+          ids.clear();
+          for (std::size_t i = 0; i < around.size();) {
+            std::size_t j = i + 1;
+            while (j < around.size() && around[j] == around[i]) ++j;
+            if (around[i] > v) {  // each edge counted once, at its smaller vertex
+              if (j - i == 1) ++counts.boundary_edges;
+              if (j - i > 2) ++counts.non_manifold_edges;
+            }
+            ids.push_back(around[i]);
+            i = j;
+          }
+          auto local = [&](std::uint32_t w) {
+            return static_cast<std::uint32_t>(std::lower_bound(ids.begin(), ids.end(), w) - ids.begin());
+          };
+          fans.reset(ids.size());
+          std::size_t components = ids.size();
+          for (std::size_t i = start[v]; i < start[v + 1]; ++i)
+            if (fans.unite(local(links[i].a), local(links[i].b))) --components;
+          if (components > 1) ++counts.non_manifold_vertices;
+        }
+        return counts;
+      },
+      [](VertexCounts x, const VertexCounts& y) { return x += y; });
+  d.boundary_edges = total.boundary_edges;
+  d.non_manifold_edges = total.non_manifold_edges;
+  d.non_manifold_vertices = total.non_manifold_vertices;
 }
 
-/// Polygon k's indices, sorted, written into `out` (reused buffer).
-void sorted_polygon(const Mesh& mesh, std::size_t k, std::vector<std::uint32_t>& out) {
-  out.assign(mesh.polygon_indices.begin() + mesh.polygon_offsets[k],
-             mesh.polygon_indices.begin() + mesh.polygon_offsets[k + 1]);
-  std::sort(out.begin(), out.end());
-}
-
-/// Polygons whose sorted vertex list equals an earlier polygon's, and polygons naming a
-/// vertex twice. Duplicates are found by sorting polygon ids on a hash of the sorted list,
-/// then comparing exactly within runs of equal hash (so a hash collision costs time, never
-/// a wrong count).
+/// Polygons whose sorted vertex list equals an earlier polygon's, and polygons naming a vertex
+/// twice. Equal polygons have the same smallest vertex, so polygons are bucketed by it (a
+/// counting sort) and compared exactly within each bucket, which holds a handful of polygons.
 void diagnose_polygons(const Mesh& mesh, MeshDiagnostics& d) {
   const std::size_t n = mesh.polygon_count();
-  struct Keyed {
-    std::uint64_t hash;
-    std::uint32_t polygon;
+  const std::size_t nv = mesh.positions.size();
+  auto smallest = [&](std::size_t k) {
+    const auto begin = mesh.polygon_indices.begin() + mesh.polygon_offsets[k];
+    const auto end = mesh.polygon_indices.begin() + mesh.polygon_offsets[k + 1];
+    return begin == end ? 0u : *std::min_element(begin, end);
   };
-  std::vector<Keyed> keys(n);
-  std::vector<std::uint32_t> sorted;
-  for (std::size_t k = 0; k < n; ++k) {
-    sorted_polygon(mesh, k, sorted);
-    if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) ++d.repeated_index_faces;
-    std::uint64_t h = 0xcbf29ce484222325ull ^ sorted.size();  // FNV-1a over the 32-bit words
-    for (const std::uint32_t v : sorted) h = (h ^ v) * 0x100000001b3ull;
-    keys[k] = {h, static_cast<std::uint32_t>(k)};
-  }
-  tbb::parallel_sort(keys.begin(), keys.end(), [](const Keyed& x, const Keyed& y) {
-    return x.hash != y.hash ? x.hash < y.hash : x.polygon < y.polygon;
-  });
-  std::vector<std::uint32_t> other;
-  for (std::size_t i = 0; i < n;) {
-    std::size_t j = i + 1;
-    while (j < n && keys[j].hash == keys[i].hash) ++j;
-    // Within a run, polygons are in file order: one is a duplicate when any earlier member
-    // of the run has the same sorted list. Runs are tiny unless the file repeats a face often.
-    for (std::size_t a = i + 1; a < j; ++a) {
-      sorted_polygon(mesh, keys[a].polygon, sorted);
-      for (std::size_t b = i; b < a; ++b) {
-        sorted_polygon(mesh, keys[b].polygon, other);
-        if (other == sorted) {
-          ++d.duplicate_faces;
-          break;
+  std::vector<std::size_t> start(nv + 1, 0);
+  for (std::size_t k = 0; k < n; ++k) ++start[smallest(k) + 1];
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  std::vector<std::uint32_t> bucketed(n);
+  for (std::size_t k = 0; k < n; ++k) bucketed[start[smallest(k)]++] = static_cast<std::uint32_t>(k);
+  std::copy_backward(start.begin(), start.end() - 1, start.end());  // as in diagnose_edges
+  start[0] = 0;
+  struct PolygonCounts {
+    std::size_t duplicates = 0, repeated = 0;
+  };
+  const PolygonCounts total = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, nv, 4096), PolygonCounts{},
+      [&](const tbb::blocked_range<std::size_t>& range, PolygonCounts counts) {
+        std::vector<std::vector<std::uint32_t>> sorted;  // the bucket's polygons, each sorted
+        std::size_t used = 0;
+        for (std::size_t v = range.begin(); v != range.end(); ++v) {
+          used = 0;
+          for (std::size_t i = start[v]; i < start[v + 1]; ++i) {
+            const std::uint32_t k = bucketed[i];
+            if (used == sorted.size()) sorted.emplace_back();
+            std::vector<std::uint32_t>& s = sorted[used++];
+            s.assign(mesh.polygon_indices.begin() + mesh.polygon_offsets[k],
+                     mesh.polygon_indices.begin() + mesh.polygon_offsets[k + 1]);
+            std::sort(s.begin(), s.end());
+            if (std::adjacent_find(s.begin(), s.end()) != s.end()) ++counts.repeated;
+          }
+          // Every polygon equal to another one of the bucket, but the first of its kind.
+          std::sort(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(used));
+          for (std::size_t i = 1; i < used; ++i)
+            if (sorted[i] == sorted[i - 1]) ++counts.duplicates;
         }
-      }
-    }
-    i = j;
-  }
+        return counts;
+      },
+      [](PolygonCounts x, const PolygonCounts& y) {
+        x.duplicates += y.duplicates;
+        x.repeated += y.repeated;
+        return x;
+      });
+  d.duplicate_faces = total.duplicates;
+  d.repeated_index_faces = total.repeated;
 }
 
 /// Unreferenced vertices and connected components (faces linked by shared vertices).

@@ -89,7 +89,7 @@ TEST(CliCheck, SameSeedSameAnswerForAnyThreadCountAndTheSeedMatters) {
 TEST(CliCheck, TextSummaryListsEveryFamilyAndBothTracers) {
   const auto r = run_quadvis({"check", torus(), "--rays", "3000"});
   ASSERT_EQ(r.status, 0) << r.err;
-  for (const char* word : {"ao", "segments", "aimed", "total", "grazing", "genuine", "cgal", "qbvh", "Mrays/s"})
+  for (const char* word : {"ao", "segments", "aimed", "total", "grazing", "genuine", "cgal", "qbvh", "queries/s"})
     EXPECT_NE(r.out.find(word), std::string::npos) << word << "\n" << r.out;
 }
 

@@ -11,11 +11,13 @@
 #include <nlohmann/json.hpp>
 
 #include <array>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <system_error>
 
 namespace quadvis::cli {
 namespace {
@@ -93,9 +95,14 @@ nlohmann::json disagreement_json(const check::Disagreement& d, const check::Chec
           {"oracle", {{"occluded", d.oracle_occluded}, {"hit", hit_json(d.oracle_hit)}}}};
 }
 
+/// The text table's header and rows, one layout (fmt 9 checks a literal at compile time only
+/// when it is spelled in the call; these are shared, hence fmt::runtime).
+constexpr const char* kTableHead = "  {:<9}{:>8}{:>10}{:>9}{:>7}{:>8}{:>8}{:>8}{:>10}{:>10}{:>9}{:>9}\n";
+constexpr const char* kTableRow = "  {:<9}{:>8}{:>10}{:>9}{:>7}{:>8}{:>8}{:>8}{:>10.1e}{:>10.1e}{:>9.3f}{:>9.3f}\n";
+
 void print_row(const std::string& name, const check::Agreement& a) {
-  fmt::print("  {:<10}{:>9}{:>11}{:>11}{:>7}{:>11}{:>9}{:>9}{:>12.2e}{:>12.2e}\n", name, a.rays, a.occlusion_agree,
-             a.closest_agree, a.ties, a.t_agree, a.grazing, a.genuine, a.max_t_rel_error, a.max_t_rel_error_steep);
+  fmt::print(fmt::runtime(kTableRow), name, a.rays, a.occlusion_agree, a.closest_agree, a.ties, a.t_agree, a.grazing,
+             a.genuine, a.max_t_rel_error, a.max_t_rel_error_steep, a.fast_seconds(), a.oracle_seconds());
 }
 
 int run_check(const CheckOptions& opt) {
@@ -148,17 +155,21 @@ int run_check(const CheckOptions& opt) {
     fmt::print("{}: {} triangles, {} rays (seed {}), {} against {}, {} thread(s)\n", opt.mesh,
                scene.mesh.triangle_count(), set.rays.size(), opt.seed, scene.bvh->name(), oracle->name(),
                limit.threads());
-    fmt::print("  {:<10}{:>9}{:>11}{:>11}{:>7}{:>11}{:>9}{:>9}{:>12}{:>12}\n", "family", "rays", "occlusion", "closest",
-               "ties", "t", "grazing", "genuine", "max t err", "(steep)");
+    fmt::print(fmt::runtime(kTableHead), "family", "rays", "occlusion", "closest", "ties", "t", "grazing", "genuine",
+               "t err", "(steep)", "fast s", "oracle s");
     for (std::size_t f = 0; f < family.size(); ++f) print_row(check::family_name(check::kRayFamilies[f]), family[f]);
     print_row("total", total);
-    fmt::print("  (occlusion, closest, t: rays on which both agree; t within {:g} relative, ties within {:g};\n"
-               "   grazing: within {:g} float ulps of the largest magnitude of an edge, vertex or window end;\n"
-               "   max t err on agreeing triangles, (steep) where the ray is at least {:.1f} degrees off the plane)\n",
-               compare.t_relative_tolerance, compare.tie_relative_tolerance, compare.grazing_ulps,
+    fmt::print("  agree: occlusion = occluded() equal; closest = same triangle, or a tie (t within {:g});\n"
+               "         t within {:g} of the distance to the triangle\n"
+               "  grazing: within {:g} float ulps of the largest coordinate involved, of an edge, a vertex or a\n"
+               "         window end of the triangle at stake (or its t, across its plane); genuine: anything else\n"
+               "  t err: largest on agreeing triangles; (steep): where the ray is at least {:.1f} degrees off the plane\n",
+               compare.tie_relative_tolerance, compare.t_relative_tolerance, compare.grazing_ulps,
                90.0 - std::acos(check::kSteepCosine) * 180.0 / 3.14159265358979323846);
+    // Each ray is traced twice per tracer (occluded, then intersect): the rate counts both.
     auto rate = [&](double seconds) { return seconds > 0 ? 2e-6 * double(total.rays) / seconds : 0.0; };
-    fmt::print("  time      {} {:.3f} s ({:.2f} Mrays/s, build {:.3f} s), {} {:.3f} s ({:.2f} Mrays/s, build {:.3f} s)\n",
+    fmt::print("  time: fast = {} {:.3f} s ({:.2f} M queries/s, build {:.3f} s); oracle = {} {:.3f} s "
+               "({:.2f} M queries/s, build {:.3f} s)\n",
                scene.bvh->name(), total.fast_seconds(), rate(total.fast_seconds()), scene.build_seconds,
                oracle->name(), total.oracle_seconds(), rate(total.oracle_seconds()), oracle_build_seconds);
   }
@@ -177,14 +188,24 @@ void add_check(CLI::App& app, Runner& run) {
   CLI::App* cmd = app.add_subcommand(
       "check", "trace the same rays through the quad-BVH and CGAL's AABB_tree and classify every disagreement");
   cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om)")->required();
+  // A validator of our own: CLI11's PositiveNumber reports the range up to DBL_MAX in full.
+  const CLI::Validator at_least_one(
+      [](std::string& text) -> std::string {
+        std::uint64_t value = 0;
+        const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+        if (ec != std::errc() || end != text.data() + text.size() || value == 0)
+          return "expected a whole number of at least 1, got '" + text + "'";
+        return {};
+      },
+      "");
   cmd->add_option("--rays", opt->rays, "rays in all, split over AO rays, random segments and aimed rays")
-      ->check(CLI::PositiveNumber.description(""))
+      ->check(at_least_one)
       ->capture_default_str();
   cmd->add_option("--seed", opt->seed, "seed of the random rays")->capture_default_str();
   cmd->add_flag("--json", opt->json, "print one JSON object (counts per family, the worst cases) instead of text");
   add_threads_option(*cmd, opt->threads);
   cmd->add_flag("--quiet", opt->quiet, "no progress bar and no text summary (the exit status still tells)");
-  cmd->footer("Exit status: 0 when every disagreement is grazing, 1 when any is genuine, 2 on bad input.");
+  cmd->footer("Exit status: 0 when every disagreement is grazing, 1 when any is genuine, 2 on bad input.\n");
   cmd->callback([opt, &run] { run = [opt] { return run_check(*opt); }; });
 }
 

@@ -1,5 +1,6 @@
 // quadvis info MESH [--json]: counts, import diagnostics, bounds, area, and both trees' shape.
 #include "command.hpp"
+#include "common.hpp"
 
 #include <quadvis/bvh.hpp>
 #include <quadvis/io.hpp>
@@ -16,6 +17,7 @@ namespace {
 struct InfoOptions {
   std::string mesh;
   bool json = false;
+  int threads = 0;
 };
 
 nlohmann::json stats_json(const BvhStats& s) {
@@ -33,6 +35,7 @@ nlohmann::json stats_json(const BvhStats& s) {
 }
 
 int run_info(const InfoOptions& opt) {
+  const ThreadLimit limit(opt.threads);
   const Mesh mesh = io::read_mesh(opt.mesh);
   const MeshDiagnostics& d = mesh.diagnostics;
   const Aabb box = bounds(mesh);
@@ -109,6 +112,7 @@ void add_info(CLI::App& app, Runner& run) {
   CLI::App* cmd = app.add_subcommand("info", "counts, bounds, import diagnostics and BVH statistics of a mesh");
   cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om)")->required();
   cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
+  add_threads_option(*cmd, opt->threads);
   cmd->callback([opt, &run] { run = [opt] { return run_info(*opt); }; });
 }
 

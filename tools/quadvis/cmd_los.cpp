@@ -340,7 +340,7 @@ void add_los(CLI::App& app, Runner& run) {
   from->needs(to);
   to->needs(from);
   matrix->needs(from);
-  cmd->add_option("-o,--output", opt->output, "output: .csv or .vtp (ParaView; hit points in OUT_hits.vtp)")->required();
+  cmd->add_option("-o,--output", opt->output, "output: .csv or .vtp (ParaView; with --pairs the hit points go to OUT_hits.vtp beside it)")->required();
   cmd->add_option("--epsilon", opt->epsilon, "ignore hits this close to either end (default: 1e-6 x bounding-box diagonal)");
   add_threads_option(*cmd, opt->threads);
   cmd->add_flag("--json", opt->json, "print one JSON object instead of text");

@@ -13,7 +13,19 @@ namespace quadvis::cli {
 
 CLI::Option* add_threads_option(CLI::App& cmd, int& threads) {
   return cmd.add_option("--threads", threads, "worker threads (default: all cores)")
-      ->check(CLI::PositiveNumber.description(""));
+      ->check(CLI::Validator(
+          [](std::string& value) -> std::string {
+            int n = 0;
+            try {
+              std::size_t used = 0;
+              n = std::stoi(value, &used);
+              if (used != value.size()) return "'" + value + "' is not a whole number";
+            } catch (const std::exception&) {
+              return "'" + value + "' is not a whole number";
+            }
+            return n >= 1 ? std::string() : "must be at least 1, got " + value;
+          },
+          "N >= 1"));
 }
 
 }  // namespace quadvis::cli

@@ -188,11 +188,16 @@ struct Agreement {
 /// (each tracer's passes parallel with TBB over chunks, in the caller's arena), and compares
 /// ray by ray. Closest triangles agree when equal, or when different at t equal within
 /// tie_relative_tolerance (both are hit: the watertight tie rule picks the lowest id, the
-/// oracle any). Every disagreeing ray is classified by the contested triangle: grazing when
-/// it lies within the tolerance of an edge, a vertex or a window end (classify()), else
-/// genuine; a t-only difference on an agreeing triangle is grazing within the same tolerance
-/// measured along the ray and scaled by how obliquely the ray meets the plane.
-/// Deterministic for any thread count (except the timings). Both tracers must be thread-safe.
+/// oracle any). Every disagreeing ray is classified (classify()) by its contested triangle:
+/// - occlusion: the closest hit of the tracer that says occluded — grazing when the ray
+///   passes within tolerance of its outline or a window end lies within tolerance of it;
+/// - closest_triangle: the nearer of the two hits — the same test, or (Feature::oblique)
+///   the two hits so close along the ray that the rounding of t on the nearer triangle,
+///   tol across its plane, i.e. tol / cos along the ray, could swap their order;
+/// - t (same triangle): the two hit points within tolerance of each other measured across
+///   the triangle's plane (t_proximity());
+/// else genuine. Deterministic for any thread count (except the timings). Both tracers must
+/// be thread-safe.
 Agreement compare_tracers(const Tracer& fast, const Tracer& oracle, const Mesh& mesh, std::span<const Ray> rays,
                           const CompareOptions& options = {});
 

@@ -58,6 +58,9 @@ struct VisibilityResult {
 /// both ends) and, with options.facing, v's normal faces c. The triangles incident to v never
 /// block c→v (see visibility.cpp for why that is exact, not a loss). Vertices are handled in
 /// blocks, so with on_block the bits of any number of viewpoints stream out in bounded memory.
+/// So a viewpoint inside a closed mesh with outward normals sees none of its vertices (each faces
+/// away); without facing it sees those of the inner side that no other part of the surface hides
+/// (all of them for a convex mesh).
 /// Multi-threaded with TBB; the same results for any thread count.
 /// Precondition: every segment from a viewpoint to a vertex is traceable (segment_is_traceable).
 VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<const Vec3f> viewpoints,

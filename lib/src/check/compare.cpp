@@ -67,27 +67,17 @@ double timed_pass(std::size_t n, std::size_t chunk, const Body& body) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-/// The closest hits name different triangles X (nearer, at t_x) and Y (at t_y) beyond a tie.
-/// Two ways rounding explains it: X is grazed (the exact ray misses it, or meets it later),
-/// or both are hit and their order flipped: each watertight t is off by up to the tolerance
-/// across its plane, i.e. tol / cos along the ray, so the order can flip when
-/// (t_y − t_x)·|dir| ≤ tol·(1/cos_x + 1/cos_y). With D = (t_y − t_x)·|dir|·cos measured across
-/// each plane (t_proximity), that is D_x·D_y / (D_x + D_y) ≤ tol: the "oblique" distance here.
+/// The closest hits name different triangles X (nearer, at t_x) and Y (at t_y > t_x) beyond a
+/// tie. Two ways rounding explains it: X is grazed (the exact ray misses it, or meets it
+/// later), or the order of X and Y flipped because the fast tracer's t on X is off by at least
+/// t_y − t_x. The oracle's t are exact to double rounding, and the tracer naming Y compared
+/// its t on X against the very t_y it reports, so only X's error counts: the watertight t is
+/// off by up to the tolerance across X's plane, so the flip needs (t_y − t_x)·|dir|·cos_x ≤ tol
+/// — the t_proximity of X at t_x and t_y (Feature::oblique).
 Proximity contested_nearer(const Mesh& mesh, const Ray& ray, const Hit& nearer, const Hit& farther) {
   Proximity p = proximity(mesh, ray, nearer.triangle, nearer.t);
-  const Proximity px = t_proximity(mesh, ray, nearer.triangle, nearer.t, farther.t);
-  const Proximity py = t_proximity(mesh, ray, farther.triangle, nearer.t, farther.t);
-  const double sum = px.distance + py.distance;
-  const double order = sum > 0 ? px.distance * py.distance / sum : 0.0;
-  if (std::isfinite(order)) {
-    const double magnitude = std::max(px.magnitude, py.magnitude);
-    // Compare relative to each one's own magnitude: the smaller relative distance explains.
-    if (order / magnitude < p.relative()) {
-      p.distance = order;
-      p.magnitude = magnitude;
-      p.nearest = Feature::oblique;
-    }
-  }
+  const Proximity order = t_proximity(mesh, ray, nearer.triangle, nearer.t, farther.t);
+  if (order.relative() < p.relative()) p = order;
   return p;
 }
 

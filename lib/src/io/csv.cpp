@@ -300,9 +300,12 @@ void check_output_path(const fs::path& path, std::span<const fs::path> inputs) {
 void check_output_paths(std::span<const fs::path> outputs, std::span<const fs::path> inputs) {
   for (std::size_t i = 0; i < outputs.size(); ++i) {
     check_output_path(outputs[i], inputs);
-    // The folder exists (checked above), so weakly_canonical resolves it and its links.
+    // The folders exist (checked above), so weakly_canonical resolves them and their links;
+    // should it fail anyway, the lexical comparison that remains is still a fair check.
+    std::error_code ec;
+    const fs::path here = fs::weakly_canonical(outputs[i], ec);
     for (std::size_t j = 0; j < i; ++j)
-      if (fs::weakly_canonical(outputs[i]) == fs::weakly_canonical(outputs[j]))
+      if (here == fs::weakly_canonical(outputs[j], ec))
         throw InputError(outputs[i].string() + ": written twice by this run (also as " + outputs[j].string() + ")");
   }
 }

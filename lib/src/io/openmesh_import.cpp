@@ -2,7 +2,7 @@
 //
 // The steps of read_mesh():
 //   1. pre-check the file with a walk that follows the OpenMesh reader's own grammar
-//      (openmesh_import_scan.hpp, openmesh_import_ply.hpp): every number, count and index, the
+//      (openmesh_import_scan.hpp, _ply.hpp, _om.hpp): every number, count and index, the
 //      file's length against its header. OpenMesh's readers check almost nothing (see there),
 //      so this is what makes a bad file an error instead of a crash, a hang or a wrong mesh;
 //   2. read it with OpenMesh::IO::IOManager into an importer that records what arrives
@@ -192,8 +192,12 @@ void cross_check_stl(const std::filesystem::path& file, const FileScan& scan, co
   if (r != rec.face_count()) fail_reader(file, "OpenMesh's STL reader delivered more triangles than the file has");
 }
 
-/// OFF, PLY, OM: what arrived must be what the header (checked against the file) declares.
-void cross_check_counts(const std::filesystem::path& file, const FileScan& scan, std::size_t vertices, std::size_t faces) {
+/// OFF, PLY, OM: what arrived must be what the header declares, as the pre-check read it and
+/// as the reader announced it through reserve() (OFF and PLY).
+void cross_check_counts(const std::filesystem::path& file, const FileScan& scan, const RecordingImporter& rec) {
+  const std::size_t vertices = rec.positions.size(), faces = rec.face_count();
+  if (rec.reserve_called && rec.declared_vertices != vertices) fail_truncated(file, rec.declared_vertices, vertices, "vertex");
+  if (rec.reserve_called && rec.declared_faces != faces) fail_truncated(file, rec.declared_faces, faces, "face");
   if (vertices != scan.vertices) fail_truncated(file, scan.vertices, vertices, "vertex");
   if (faces != scan.faces) fail_truncated(file, scan.faces, faces, "face");
 }
@@ -201,7 +205,7 @@ void cross_check_counts(const std::filesystem::path& file, const FileScan& scan,
 /// Normals from the file, when it has one for every vertex a face uses (OBJ gives normals per
 /// face corner, so a file may cover only some). Otherwise none: callers compute their own
 /// rather than trust a partial set. Vertices no face uses get a zero normal.
-std::vector<Vec3f> file_normals(const std::filesystem::path& file, const RecordingImporter& rec,
+std::vector<Vec3f> file_normals(const std::filesystem::path& file, RecordingImporter& rec,
                                 const std::vector<std::uint32_t>& face_indices, bool vertex_numbers_from_one) {
   if (rec.normals.empty()) return {};
   for (const std::uint32_t v : face_indices)
@@ -209,7 +213,7 @@ std::vector<Vec3f> file_normals(const std::filesystem::path& file, const Recordi
   for (std::size_t v = 0; v < rec.normals.size(); ++v)
     if (rec.has_normal[v] && !is_finite(rec.normals[v]))
       fail(file, "vertex " + std::to_string(v + (vertex_numbers_from_one ? 1 : 0)) + " has a non-finite normal");
-  return rec.normals;
+  return std::move(rec.normals);
 }
 
 template <class Index>
@@ -240,7 +244,8 @@ void check_invariants(const std::filesystem::path& file, const std::vector<Vec3f
 /// (complex edges or vertices: non-manifold, or a duplicate of a face already in).
 std::size_t count_halfedge_rejected_faces(const Mesh& mesh) {
   OpenMesh::PolyMesh_ArrayKernelT<> halfedge_mesh;
-  halfedge_mesh.reserve(mesh.vertex_count(), mesh.polygon_indices.size(), mesh.polygon_count());
+  // Euler: a surface has about as many edges as vertices and faces together.
+  halfedge_mesh.reserve(mesh.vertex_count(), mesh.vertex_count() + mesh.polygon_count(), mesh.polygon_count());
   for (std::size_t v = 0; v < mesh.vertex_count(); ++v) halfedge_mesh.new_vertex();
   std::vector<OpenMesh::VertexHandle> handles;
   std::vector<std::uint32_t> sorted;
@@ -304,7 +309,7 @@ Mesh read_mesh(const std::filesystem::path& path) {
       cross_check_stl(path, scan, rec);
       break;
     default:
-      cross_check_counts(path, scan, rec.positions.size(), rec.face_count());
+      cross_check_counts(path, scan, rec);
   }
   positions = *format == Format::stl ? std::move(scan.positions) : std::move(rec.positions);
   if (scan.faces_from_scan) {

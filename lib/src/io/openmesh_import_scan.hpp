@@ -21,6 +21,7 @@
 #include <cstring>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace quadvis::io::detail {
@@ -29,7 +30,7 @@ namespace quadvis::io::detail {
 struct FileScan {
   std::size_t vertices = 0;  ///< vertex records the file holds (STL: distinct positions)
   std::size_t faces = 0;     ///< face records the file holds
-  bool binary = false;
+  bool binary = false;       ///< as the reader will take the file
   /// OBJ and STL: the faces as the file writes them, kept instead of what the reader delivers.
   bool faces_from_scan = false;
   std::vector<std::uint32_t> face_offsets{0};
@@ -296,6 +297,7 @@ inline FileScan scan_obj(const std::filesystem::path& file, const MappedFile& by
   if (max_index > vertices)
     fail_at(file, max_index_line,
             "face refers to vertex " + std::to_string(max_index) + ", file has " + plural(vertices, "vertex"));
+  if (static_cast<std::uint64_t>(vertices) > kMaxVertices) fail(file, "too many vertices (" + std::to_string(vertices) + ")");
   if (max_normal > normals)
     fail_at(file, max_normal_line,
             "face refers to normal " + std::to_string(max_normal) + ", file has " + plural(normals, "normal"));

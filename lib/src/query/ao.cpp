@@ -78,6 +78,9 @@ Vec3f ao_direction(Vec3f normal, unsigned i, unsigned n, std::uint64_t seed, std
 
 AoRayGenerator::AoRayGenerator(const Mesh& mesh, const AoOptions& opt) : options_(opt) {
   if (opt.samples == 0) throw InputError("--samples must be at least 1");
+  // Hammersley's first coordinate (i + 1/2)/n is computed in float: beyond 2^24 samples
+  // neighbouring directions would coincide.
+  if (opt.samples > (1u << 24)) throw InputError("--samples must be at most 16777216");
   if (!(opt.max_distance > 0)) throw InputError("--max-distance must be positive");
   if (!opt.per_face) {
     normals_ = vertex_normals(mesh, opt.normals);
@@ -125,7 +128,9 @@ AoResult ambient_occlusion(const Tracer& tracer, const Mesh& mesh, const AoOptio
   const std::size_t n = gen.points();
   result.ao.assign(n, 1.0f);
   if (opt.bent_normals) result.bent_normals = result.normals;
-  const std::uint64_t total = std::uint64_t(n) * opt.samples;
+  std::uint64_t casting = 0;
+  for (std::size_t p = 0; p < n; ++p) casting += gen.casts_rays(p);
+  const std::uint64_t total = casting * opt.samples;
   std::atomic<std::uint64_t> done{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Ray> rays(opt.samples);
@@ -148,7 +153,8 @@ AoResult ambient_occlusion(const Tracer& tracer, const Mesh& mesh, const AoOptio
         if (l > 0) result.bent_normals[p] = {float(bent.x / l), float(bent.y / l), float(bent.z / l)};
       }
     }
-    const std::uint64_t chunk = std::uint64_t(range.size()) * opt.samples;
+    std::uint64_t chunk = 0;
+    for (std::size_t p = range.begin(); p < range.end(); ++p) chunk += gen.casts_rays(p) ? opt.samples : 0;
     const std::uint64_t now = done.fetch_add(chunk) + chunk;
     if (opt.progress) opt.progress(now, total);
   });
