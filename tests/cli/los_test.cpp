@@ -118,6 +118,7 @@ TEST(LosCli, JsonSummaryCountsSegmentsTracedAndVisible) {
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["segments"], 4);
   EXPECT_EQ(j["segments_traced"], 3);  // the zero-length one needs no ray
+  EXPECT_EQ(j["rays"], 5);             // 1 for the one blocked in its first half, 2 a visible one
   EXPECT_EQ(j["visible"], 3);
   EXPECT_DOUBLE_EQ(j["visible_fraction"].get<double>(), 0.75);
   EXPECT_FLOAT_EQ(j["epsilon"].get<float>(), 1e-5f);

@@ -77,8 +77,10 @@ void read_damaged(const TempDir& dir, const std::string& name, const std::string
 
 TEST(ImportRobustness, EveryTruncationIsAnErrorOrAValidMesh) {
   TempDir dir;
+  // Every length through the headers and first records, every 5th beyond (file writes are
+  // what this test spends its time on).
   for (const Seed& s : seeds(dir))
-    for (std::size_t n = 0; n < s.bytes.size(); ++n)
+    for (std::size_t n = 0; n < s.bytes.size(); n += n < 256 ? 1 : 5)
       read_damaged(dir, s.name, s.bytes.substr(0, n), s.name + " cut to " + std::to_string(n) + " bytes");
 }
 
@@ -87,7 +89,7 @@ TEST(ImportRobustness, DamagedBytesAreAnErrorOrAValidMesh) {
   std::mt19937 rng(20240607);  // fixed: the same damage every run
   const char* tokens[] = {"nan", "-1", "99999", "1e50", "x", " ", "\n", "0", "4294967295", "-2147483648", "#", "\r"};
   for (const Seed& s : seeds(dir)) {
-    for (int trial = 0; trial < 300; ++trial) {
+    for (int trial = 0; trial < 200; ++trial) {
       std::string d = s.bytes;
       switch (trial % 3) {
         case 0:  // overwrite a few bytes

@@ -173,13 +173,54 @@ TEST(Los, ZeroLengthAndShorterThanTwoEpsilonSegmentsAreVisibleByDefinition) {
   for (std::size_t i = 0; i < 3; ++i) EXPECT_TRUE(r.answers[i].visible) << i;
   EXPECT_FALSE(r.answers[3].visible);
   EXPECT_NEAR(r.answers[3].distance, 0.011f, 1e-7f);
-  EXPECT_FALSE(segment_ray(s[0], 0.0f).has_value());  // zero length, even with no window
-  EXPECT_FALSE(segment_ray(s[2], 0.01f).has_value());
-  const std::optional<Ray> ray = segment_ray(s[3], 0.01f);
-  ASSERT_TRUE(ray.has_value());
-  EXPECT_NEAR(ray->tnear, 0.01 / 0.022, 1e-6);
-  EXPECT_NEAR(ray->tfar, 1 - 0.01 / 0.022, 1e-6);
-  EXPECT_EQ(ray->dir, (Vec3f{0.022f, 0, 0}));
+  EXPECT_FALSE(segment_rays(s[0], 0.0f).has_value());  // zero length, even with no window
+  EXPECT_FALSE(segment_rays(s[2], 0.01f).has_value());
+  const std::optional<SegmentRays> rays = segment_rays(s[3], 0.01f);
+  ASSERT_TRUE(rays.has_value());
+  for (const Ray& ray : {rays->from_start, rays->from_end}) {
+    EXPECT_NEAR(ray.tnear, 0.01 / 0.022, 1e-6);
+    EXPECT_EQ(ray.tfar, 0.5f + kHalfOverlap);
+  }
+  EXPECT_EQ(rays->from_start.origin, s[3].from);
+  EXPECT_EQ(rays->from_start.dir, (Vec3f{0.022f, 0, 0}));
+  EXPECT_EQ(rays->from_end.origin, s[3].to);
+  EXPECT_EQ(rays->from_end.dir, (Vec3f{-0.022f, 0, 0}));
+}
+
+// With one ray from `from`, t at `to` is rounded to about ulp(L): beyond a few diagonals that
+// exceeds ε and a target on the surface is blocked by its own triangle. Both ends are ray origins.
+TEST(Los, EndpointsOnTheSurfaceStayUnblockedWhenTheOtherEndIsFarAway) {
+  const Mesh mesh = scenes::icosphere(4, 1.0f);
+  const auto tracer = Qbvh::build(mesh);
+  for (const float far : {30.0f, 1000.0f, 1e5f}) {
+    std::vector<Segment> to_surface, through;
+    for (const Vec3f& v : mesh.positions) {
+      to_surface.push_back({v * far, v});
+      to_surface.push_back({v, v * far});
+      through.push_back({v * far, v * -far});
+    }
+    const LosResult r = line_of_sight(*tracer, mesh, to_surface, {});
+    EXPECT_EQ(r.visible, to_surface.size()) << "far " << far;
+    const LosResult b = line_of_sight(*tracer, mesh, through, {});
+    EXPECT_EQ(b.visible, 0u) << "far " << far;
+    for (std::size_t i = 0; i < through.size(); ++i)
+      ASSERT_NEAR(b.answers[i].distance, (far - 1.0f) * length(mesh.positions[i]), 2e-6f * far) << far << " " << i;
+  }
+}
+
+TEST(Los, ABlockerInTheFarHalfIsFoundClosestToTheStart) {
+  // Two walls in the half nearer `to`: the answer is the one nearer `from`, though the ray from
+  // `to` meets the other first.
+  Mesh mesh = test::make_mesh({{6, -1, -1}, {6, 1, -1}, {6, 1, 1}, {8, -1, -1}, {8, 1, -1}, {8, 1, 1}},
+                              {{0, 1, 2}, {3, 4, 5}});
+  const auto tracer = Qbvh::build(mesh);
+  const std::vector<Segment> s{{{0, 0.5f, -0.5f}, {10, 0.5f, -0.5f}}, {{10, 0.5f, -0.5f}, {0, 0.5f, -0.5f}}};
+  const LosResult r = line_of_sight(*tracer, mesh, s, {});
+  EXPECT_EQ(r.answers[0].triangle, 0u);
+  EXPECT_NEAR(r.answers[0].distance, 6.0f, 1e-5f);
+  EXPECT_EQ(r.answers[1].triangle, 1u);
+  EXPECT_NEAR(r.answers[1].distance, 2.0f, 1e-5f);
+  EXPECT_EQ(r.rays, 4u);  // the first: both halves and the third ray; the second: its first half
 }
 
 TEST(Los, EpsilonDefaultsToAMillionthOfTheDiagonalAndMustBeFiniteAndNonNegative) {

@@ -86,6 +86,25 @@ TEST(Visibility, EveryVertexOfAPlaneIsSeenFromAThousandDiagonalsAbove) {
   EXPECT_EQ(below.seen, 0u);
 }
 
+TEST(Visibility, UnweldedSeamVerticesAreSeenFromFarAway) {
+  // Two 10×10 grids side by side whose shared edge has its vertices twice (a seam left unwelded,
+  // as scans and exports often have): the copy's triangles are not v's own, so only the ε window
+  // at v — a ray origin — keeps them from blocking v, from 1000 diagonals as from near.
+  Mesh left = scenes::grid_plane(10, 1.0f), right = scenes::grid_plane(10, 1.0f);
+  scenes::transform(right, 1.0f, {1, 0, 0});
+  std::vector<Vec3f> positions = left.positions;
+  positions.insert(positions.end(), right.positions.begin(), right.positions.end());
+  std::vector<Triangle> triangles = left.triangles;
+  const auto offset = std::uint32_t(left.vertex_count());
+  for (const Triangle& t : right.triangles) triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
+  const Mesh mesh = test::make_mesh(std::move(positions), triangles);
+  const auto tracer = Qbvh::build(mesh);
+  for (const float height : {2.0f, 2000.0f, 2e5f}) {
+    const VisibilityResult r = visibility(*tracer, mesh, std::vector<Vec3f>{{1.0f, 0.5f, height}}, {});
+    EXPECT_EQ(r.seen, mesh.vertex_count()) << "height " << height;
+  }
+}
+
 TEST(Visibility, AViewpointAboveTheCitySeesEveryRoofVertex) {
   // data/city_block.off: 4×4 boxes of 8×8 cells, so 16·9·9 = 1296 roof vertices (z > 0, on a
   // face with normal +z). From (5, 5, 1000) sight lines are within 0.3° of vertical; the widest

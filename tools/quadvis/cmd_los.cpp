@@ -196,19 +196,20 @@ void check_traceable(const Points& observers, const Points& targets, const LosCl
 // ------------------------------------------------------------------------------ run
 
 struct Summary {
-  std::uint64_t segments = 0, traced = 0, visible = 0;
+  std::uint64_t segments = 0, traced = 0, rays = 0, visible = 0;
   double seconds = 0;
 };
 
 void report(const LosCliOptions& opt, const Scene& scene, const ThreadLimit& limit, float epsilon, const Summary& s,
             nlohmann::json extra) {
   const double fraction = s.segments ? double(s.visible) / double(s.segments) : 0.0;
-  const double mrays = s.seconds > 0 ? double(s.traced) / s.seconds * 1e-6 : 0.0;
+  const double mrays = s.seconds > 0 ? double(s.rays) / s.seconds * 1e-6 : 0.0;
   if (opt.json) {
     nlohmann::json j{{"mesh", opt.mesh},
                      {"output", opt.output},
                      {"segments", s.segments},
                      {"segments_traced", s.traced},
+                     {"rays", s.rays},
                      {"visible", s.visible},
                      {"visible_fraction", fraction},
                      {"epsilon", epsilon},
@@ -221,7 +222,7 @@ void report(const LosCliOptions& opt, const Scene& scene, const ThreadLimit& lim
     fmt::print("{}\n", j.dump(2));
   } else if (!opt.quiet) {
     fmt::print("{}: {} segments, {} visible ({:.2f}%), {} rays traced in {:.3f} s ({:.2f} Mrays/s, {} threads)\n",
-               opt.mesh, s.segments, s.visible, 100.0 * fraction, s.traced, s.seconds, mrays, limit.threads());
+               opt.mesh, s.segments, s.visible, 100.0 * fraction, s.rays, s.seconds, mrays, limit.threads());
     fmt::print("written to {}\n", opt.output);
   }
 }
@@ -254,7 +255,7 @@ int run_pairs(const LosCliOptions& opt) {
   if (progress.enabled()) los.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
   const auto start = std::chrono::steady_clock::now();
   const LosResult result = line_of_sight(*scene.bvh, scene.mesh, segments, los);
-  const Summary summary{segments.size(), result.traced, result.visible, seconds_since(start)};
+  const Summary summary{segments.size(), result.traced, result.rays, result.visible, seconds_since(start)};
   progress.finish();
 
   if (ext == ".csv") write_pairs_csv(opt.output, table, scene.mesh, result);
@@ -308,7 +309,7 @@ int run_all_pairs(const LosCliOptions& opt) {
       });
     });
   }
-  const Summary summary{result.pairs, result.traced, result.visible, seconds_since(start)};
+  const Summary summary{result.pairs, result.traced, result.rays, result.visible, seconds_since(start)};
   progress.finish();
 
   if (ext == ".csv") write_counts_csv(opt.output, observers, targets, result);

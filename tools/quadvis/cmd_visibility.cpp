@@ -155,7 +155,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
   write_viewpoints_vtp(viewpoints_out, opt, viewpoints, result);
 
   const double fraction = result.pairs ? double(result.seen) / double(result.pairs) : 0.0;
-  const double mrays = seconds > 0 ? double(result.traced) / seconds * 1e-6 : 0.0;
+  const double mrays = seconds > 0 ? double(result.rays) / seconds * 1e-6 : 0.0;
   if (opt.json) {
     nlohmann::json j{{"mesh", opt.mesh},
                      {"output", opt.output},
@@ -164,6 +164,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
                      {"viewpoints", viewpoints.size()},
                      {"pairs", result.pairs},
                      {"segments_traced", result.traced},
+                     {"rays", result.rays},
                      {"visible", result.seen},
                      {"visible_fraction", fraction},
                      {"facing", !opt.no_facing},
@@ -178,7 +179,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
   } else if (!opt.quiet) {
     fmt::print("{}: {} vertices x {} viewpoints, {} pairs seen ({:.2f}%), {} rays traced in {:.3f} s "
                "({:.2f} Mrays/s, {} threads)\n",
-               opt.mesh, scene.mesh.vertex_count(), viewpoints.size(), result.seen, 100.0 * fraction, result.traced,
+               opt.mesh, scene.mesh.vertex_count(), viewpoints.size(), result.seen, 100.0 * fraction, result.rays,
                seconds, mrays, limit.threads());
     fmt::print("written to {} and {}\n", opt.output, viewpoints_out.string());
   }

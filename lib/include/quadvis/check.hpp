@@ -63,9 +63,10 @@ enum class Classification { grazing, genuine };
 /// What explains a grazing disagreement on the contested triangle: the ray passes within
 /// tolerance of a vertex or of the inside of an edge (where its crossing lies in the window),
 /// an end of the window lies within tolerance of the triangle (hit or miss hangs on t's
-/// rounding), or — for a t-only difference — the two hit points lie within tolerance of each
-/// other measured across the triangle's plane (an oblique ray turns a rounding-sized offset
-/// from the plane into a large t difference). none: no contested triangle is known.
+/// rounding), or — for a t difference, or two hits whose order may have flipped — the hit
+/// points lie within tolerance of each other measured across the triangle's plane (an
+/// oblique ray turns a rounding-sized offset from the plane into a large t difference).
+/// none: no contested triangle is known.
 enum class Feature { none, vertex, edge, window_end, oblique };
 
 const char* kind_name(DisagreementKind kind);         ///< "occlusion", "closest_triangle", "t"

@@ -37,11 +37,23 @@ float resolve_epsilon(std::optional<float> epsilon, const Mesh& mesh);
 /// Callers check their inputs with it before tracing; the queries below require it.
 bool segment_is_traceable(const Segment& s);
 
-/// The ray that answers segment s: origin `from`, dir `to − from` (so t = 1 at `to`),
-/// [tnear, tfar] = [ε/L, 1 − ε/L] for L = |to − from|: hits within ε of either end are ignored.
+/// The two rays that answer segment s, one from each end to just past the middle: `from_start`
+/// has origin `from` and dir `to − from`, `from_end` origin `to` and dir `from − to`, both with
+/// [tnear, tfar] = [ε/L, ½ + kHalfOverlap] for L = |to − from|, so hits within ε of either end
+/// are ignored and the halves overlap by a hair (no blocker at the middle slips between them).
+///
+/// Why two rays, not one over [ε/L, 1 − ε/L]: a tracer computes t relative to the ray's origin,
+/// so a hit at the far end of a long segment is rounded to a few ulp(L) — more than the default
+/// ε once L is several mesh diagonals (a unit sphere's own vertices, seen from 30 radii, were
+/// blocked 3% of the time) — and a target on the surface would be blocked by its own triangle.
+/// With every end a ray origin, a hit at an end is at t ≈ 0, rounded to the coordinates' ulp only.
 /// nullopt when L ≤ 2ε (a zero-length segment included): no window is left, and such a segment
 /// is visible by definition.
-std::optional<Ray> segment_ray(const Segment& s, float epsilon);
+struct SegmentRays {
+  Ray from_start, from_end;
+};
+inline constexpr float kHalfOverlap = 0x1p-20f;  ///< ≫ the rounding of t = ½ (2^-25), ≪ ½
+std::optional<SegmentRays> segment_rays(const Segment& s, float epsilon);
 
 struct LosOptions {
   std::optional<float> epsilon;  ///< distance ignored at both ends; default: default_epsilon(mesh)
@@ -61,13 +73,17 @@ struct LosAnswer {
 
 struct LosResult {
   std::vector<LosAnswer> answers;  ///< one per segment, in order
-  std::uint64_t traced = 0;        ///< rays traced (segments shorter than 2ε need none)
+  std::uint64_t traced = 0;        ///< segments traced (those shorter than 2ε need no ray)
+  std::uint64_t rays = 0;          ///< rays traced: 1 a segment blocked in its first half, 2 a visible one, 3 otherwise
   std::uint64_t visible = 0;       ///< segments visible
   float epsilon = 0;               ///< the ε used
 };
 
-/// Each segment's answer: visible, or the closest hit in its ε window (ties: the lower triangle
-/// id, as every tracer breaks them). Multi-threaded with TBB; the same answers for any thread count.
+/// Each segment's answer: visible, or the closest hit to `from` in its ε window (ties: the lower
+/// triangle id, as every tracer breaks them). Traced as segment_rays, the half at `from` first;
+/// the half at `to` only when that one is clear; when only the half at `to` is blocked, a third
+/// ray from `from` over that half finds the hit closest to `from`.
+/// Multi-threaded with TBB; the same answers for any thread count.
 /// Precondition: every segment_is_traceable.
 LosResult line_of_sight(const Tracer& tracer, const Mesh& mesh, std::span<const Segment> segments,
                         const LosOptions& options);
@@ -76,7 +92,8 @@ struct AllPairsResult {
   std::vector<std::int32_t> sees;     ///< per observer: targets it sees
   std::vector<std::int32_t> seen_by;  ///< per target: observers that see it
   std::uint64_t pairs = 0;            ///< observers × targets
-  std::uint64_t traced = 0;           ///< rays traced
+  std::uint64_t traced = 0;           ///< pairs traced (those closer than 2ε need no ray)
+  std::uint64_t rays = 0;             ///< rays traced: 1 a pair blocked in the observer's half, else 2
   std::uint64_t visible = 0;          ///< visible pairs
   float epsilon = 0;
 };

@@ -49,14 +49,15 @@ struct VisibilityResult {
   std::vector<std::int32_t> seen_vertices;         ///< per viewpoint: vertices it sees
   std::vector<Vec3f> normals;                      ///< the vertex normals used for the facing test
   std::uint64_t pairs = 0;                         ///< vertices × viewpoints
-  std::uint64_t traced = 0;                        ///< rays traced (pairs failing the facing test, and pairs closer than 2ε, need none)
+  std::uint64_t traced = 0;                        ///< pairs traced (pairs failing the facing test, and pairs closer than 2ε, need none)
+  std::uint64_t rays = 0;                          ///< rays traced: 1 a pair blocked in the half at the vertex, else 2
   std::uint64_t seen = 0;                          ///< pairs where the viewpoint sees the vertex
   float epsilon = 0;
 };
 
 /// Vertex v is seen from viewpoint c when segment c→v is visible (line_of_sight's ε window at
-/// both ends) and, with options.facing, v's normal faces c. The triangles incident to v never
-/// block c→v (see visibility.cpp for why that is exact, not a loss). Vertices are handled in
+/// both ends, traced as segment_rays) and, with options.facing, v's normal faces c. The
+/// triangles incident to v never block c→v (see visibility.cpp for why that is exact, not a loss). Vertices are handled in
 /// blocks, so with on_block the bits of any number of viewpoints stream out in bounded memory.
 /// So a viewpoint inside a closed mesh with outward normals sees none of its vertices (each faces
 /// away); without facing it sees those of the inner side that no other part of the surface hides

@@ -246,8 +246,8 @@ inline FileScan scan_obj(const std::filesystem::path& file, const MappedFile& by
     } else if (key == "vt") {
       // OpenMesh gives up on the whole file when a texture coordinate does not parse.
       float x;
-      if (tokens.size() < 3 || parse_double_as_float(tokens[1], x) == FloatToken::not_a_number ||
-          parse_double_as_float(tokens[2], x) == FloatToken::not_a_number)
+      if (tokens.size() < 3 || parse_double_as_float(tokens[1], x) != FloatToken::ok ||
+          parse_double_as_float(tokens[2], x) != FloatToken::ok)
         fail_at(file, line_no, "texture coordinate: expected 2 numbers");
     } else if (key == "f") {
       face.clear();

@@ -14,7 +14,7 @@ namespace quadvis {
 
 namespace {
 
-constexpr std::size_t kBatch = 256;            // rays per tracer call (see los.cpp)
+constexpr std::size_t kBatch = 256;              // rays per tracer call (see los.cpp)
 constexpr std::size_t kPairsPerBlock = 1 << 22;  // visibility bits held at once, about
 
 }  // namespace
@@ -36,13 +36,13 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
   const std::size_t block_vertices = std::clamp<std::size_t>(kPairsPerBlock / n_views, 64, 65536);
   const std::size_t grain = std::max<std::size_t>(1, kBatch / n_views);
   std::vector<std::uint64_t> bits;
-  std::atomic<std::uint64_t> traced{0}, done{0};
+  std::atomic<std::uint64_t> traced{0}, rays_traced{0}, done{0};
 
   for (std::size_t first = 0; first < n_vertices; first += block_vertices) {
     const std::size_t count = std::min(block_vertices, n_vertices - first);
     bits.assign(count * words, 0);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, count, grain), [&](const tbb::blocked_range<std::size_t>& range) {
-      std::array<Ray, kBatch> rays;
+      std::array<Ray, kBatch> rays, start_rays;
       std::array<std::uint8_t, kBatch> occluded;
       std::array<std::uint32_t, kBatch> which;
       for (std::size_t i = range.begin(); i < range.end(); ++i) {
@@ -55,29 +55,41 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
           out[k / 64] |= std::uint64_t(1) << (k % 64);
           ++seen_by;
         };
+        // The half at the vertex first (blockers near a surface are the common case), the half
+        // at the viewpoint only where that one is clear.
         const auto flush = [&] {
           tracer.occluded(std::span<const Ray>(rays.data(), n), std::span<std::uint8_t>(occluded.data(), n));
-          for (std::size_t k = 0; k < n; ++k)
+          std::size_t m = 0;
+          for (std::size_t k = 0; k < n; ++k) {
+            if (occluded[k]) continue;
+            rays[m] = start_rays[k];
+            which[m++] = which[k];
+          }
+          tracer.occluded(std::span<const Ray>(rays.data(), m), std::span<std::uint8_t>(occluded.data(), m));
+          for (std::size_t k = 0; k < m; ++k)
             if (!occluded[k]) see(which[k]);
           traced.fetch_add(n);
+          rays_traced.fetch_add(n + m);
           n = 0;
         };
         for (std::size_t k = 0; k < n_views; ++k) {
           // In double: a viewpoint almost in the tangent plane gets a sign, not a rounding.
           if (options.facing && !(dot(normal, to_double(viewpoints[k]) - p) > 0.0)) continue;
-          std::optional<Ray> ray = segment_ray({viewpoints[k], mesh.positions[v]}, eps);
-          if (!ray) {  // closer than 2ε: visible by definition, as in line_of_sight
+          std::optional<SegmentRays> r = segment_rays({viewpoints[k], mesh.positions[v]}, eps);
+          if (!r) {  // closer than 2ε: visible by definition, as in line_of_sight
             see(k);
             continue;
           }
-          // The ε window at v's end is not enough on its own: t is computed from the viewpoint,
-          // so the rounding of a hit at v grows with the viewpoint's distance and, for a
-          // viewpoint far away (beyond a few mesh diagonals at the default ε), escapes the window — v's
-          // own triangles would then block it. Skipping the triangles incident to v is exact,
-          // not a loss: each lies in a plane through v, which the line c→v meets only at v
-          // (or contains, when the ray grazes it edge-on and no watertight test reports a hit).
-          ray->skip_vertex = v;
-          rays[n] = *ray;
+          // Traced from both ends as line_of_sight does, so the ε window holds at v for a viewpoint
+          // at any distance; v's own triangles are also skipped outright, which keeps them from
+          // blocking even with --epsilon 0. The skip is exact, not a loss: each of them lies in a
+          // plane through v, which the line c→v meets only at v (or contains, when the ray grazes
+          // it edge-on and no watertight test reports a hit). Triangles of another vertex at v's
+          // position (an unwelded seam) are not skipped; the window at v, a ray origin, handles them.
+          r->from_start.skip_vertex = v;
+          r->from_end.skip_vertex = v;
+          start_rays[n] = r->from_start;
+          rays[n] = r->from_end;
           which[n++] = std::uint32_t(k);
           if (n == kBatch) flush();
         }
@@ -102,6 +114,7 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
     if (on_block) on_block({first, count, words, std::span<const std::uint64_t>(bits)});
   }
   result.traced = traced.load();
+  result.rays = rays_traced.load();
   return result;
 }
 
