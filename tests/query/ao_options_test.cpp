@@ -3,6 +3,7 @@
 //
 // Tolerances as in ao_test.cpp: N cosine-weighted directions estimate a true value p with
 // standard deviation at most sqrt(p(1-p)/N) (stratification only lowers it); 4 of those.
+#include "support/ao_estimate.hpp"
 #include "support/meshes.hpp"
 
 #include <quadvis/ao.hpp>
@@ -19,17 +20,8 @@
 namespace quadvis {
 namespace {
 
-double sigma(double p, unsigned n) { return std::sqrt(std::max(p * (1 - p), 0.25 / n) / n); }
-
-double ao_at(const Tracer& tracer, const AoRayGenerator& gen, unsigned samples, std::size_t point) {
-  std::vector<Ray> rays(samples);
-  std::vector<std::uint8_t> occ(samples);
-  gen.rays(point, rays);
-  tracer.occluded(rays, occ);
-  unsigned open = 0;
-  for (auto o : occ) open += o == 0;
-  return double(open) / samples;
-}
+using test::ao_at;
+double sigma(double p, unsigned n) { return test::ao_sigma(p, n); }
 
 // From the bottom centre of a well whose wall is the prism over a regular N-gon of circumradius
 // r, a ray at azimuth φ meets the wall at horizontal distance ρ(φ) (between the apothem

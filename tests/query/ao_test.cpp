@@ -2,6 +2,7 @@
 // with N cosine-weighted directions, an estimate of a true value p has standard deviation at
 // most sqrt(p(1-p)/N) for independent directions (stratification only lowers it); tests allow
 // 4 of those plus the stated model error of the tessellated scene.
+#include "support/ao_estimate.hpp"
 #include "support/meshes.hpp"
 
 #include <quadvis/ao.hpp>
@@ -16,19 +17,8 @@
 namespace quadvis {
 namespace {
 
-double sigma(double p, unsigned n) { return std::sqrt(std::max(p * (1 - p), 0.25 / n) / n); }
-
-// The AO estimate at one point, from the very rays ambient_occlusion traces (for tests that
-// need many samples at a few vertices, not at all of them).
-double ao_at(const Tracer& tracer, const AoRayGenerator& gen, unsigned samples, std::size_t point) {
-  std::vector<Ray> rays(samples);
-  std::vector<std::uint8_t> occ(samples);
-  gen.rays(point, rays);
-  tracer.occluded(rays, occ);
-  unsigned open = 0;
-  for (auto o : occ) open += o == 0;
-  return double(open) / samples;
-}
+using test::ao_at;
+double sigma(double p, unsigned n) { return test::ao_sigma(p, n); }
 
 class AoScale : public ::testing::TestWithParam<float> {};
 
