@@ -7,7 +7,7 @@
 namespace quadvis::test {
 namespace {
 
-Hit trace_all(const Mesh& mesh, const Ray& ray, bool any) {
+Hit trace_all(const Mesh& mesh, const std::vector<std::uint8_t>& degenerate, const Ray& ray, bool any) {
   Hit best;
   const geometry::WatertightRay w = geometry::prepare_watertight(ray);
   if (!w.valid) return best;
@@ -17,7 +17,7 @@ Hit trace_all(const Mesh& mesh, const Ray& ray, bool any) {
     if (id == ray.skip_triangle) continue;
     if (ray.skip_vertex != kInvalid && (t[0] == ray.skip_vertex || t[1] == ray.skip_vertex || t[2] == ray.skip_vertex))
       continue;
-    if (is_degenerate(mesh, id)) continue;
+    if (degenerate[id]) continue;
     geometry::TriangleHit h;
     if (!geometry::intersect_watertight(w, mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]], tfar, h))
       continue;
@@ -32,13 +32,17 @@ Hit trace_all(const Mesh& mesh, const Ray& ray, bool any) {
 
 }  // namespace
 
+BruteForceTracer::BruteForceTracer(const Mesh& mesh) : mesh_(mesh), degenerate_(mesh.triangles.size()) {
+  for (std::size_t t = 0; t < degenerate_.size(); ++t) degenerate_[t] = is_degenerate(mesh, t) ? 1 : 0;
+}
+
 void BruteForceTracer::occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const {
   tbb::parallel_for(std::size_t(0), rays.size(),
-                    [&](std::size_t i) { out[i] = trace_all(mesh_, rays[i], true).hit() ? 1 : 0; });
+                    [&](std::size_t i) { out[i] = trace_all(mesh_, degenerate_, rays[i], true).hit() ? 1 : 0; });
 }
 
 void BruteForceTracer::intersect(std::span<const Ray> rays, std::span<Hit> out) const {
-  tbb::parallel_for(std::size_t(0), rays.size(), [&](std::size_t i) { out[i] = trace_all(mesh_, rays[i], false); });
+  tbb::parallel_for(std::size_t(0), rays.size(), [&](std::size_t i) { out[i] = trace_all(mesh_, degenerate_, rays[i], false); });
 }
 
 }  // namespace quadvis::test

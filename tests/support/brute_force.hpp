@@ -4,11 +4,13 @@
 #include <quadvis/mesh.hpp>
 #include <quadvis/tracer.hpp>
 
+#include <vector>
+
 namespace quadvis::test {
 
 class BruteForceTracer final : public Tracer {
 public:
-  explicit BruteForceTracer(const Mesh& mesh) : mesh_(mesh) {}
+  explicit BruteForceTracer(const Mesh& mesh);
   using Tracer::intersect;
   using Tracer::occluded;
   void occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
@@ -17,6 +19,7 @@ public:
 
 private:
   const Mesh& mesh_;
+  std::vector<std::uint8_t> degenerate_;  ///< per triangle, computed once
 };
 
 }  // namespace quadvis::test

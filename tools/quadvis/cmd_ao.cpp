@@ -15,6 +15,9 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
+#include <optional>
+#include <random>
+
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -46,6 +49,7 @@ struct AoCliOptions {
   std::string normals;  ///< "", "file", "area" or "angle"
   bool json = false;
   bool quiet = false;
+  long long verify = 0;  ///< re-trace this many of the run's rays through CGAL
 };
 
 enum class OutputFormat { vtp, dcc_mesh, csv };
@@ -156,6 +160,23 @@ int run_ao(const AoCliOptions& opt) {
   const double trace_seconds = seconds_since(trace_start);
   progress.finish();
 
+  std::optional<VerifyReport> verified;
+  if (opt.verify > 0) {
+    // A K-subset of this run's rays, chosen by a hash of the seed: (point, sample) pairs.
+    const AoRayGenerator gen(scene.mesh, ao);
+    std::vector<std::size_t> casting;
+    for (std::size_t p = 0; p < gen.points(); ++p)
+      if (gen.casts_rays(p)) casting.push_back(p);
+    std::vector<Ray> rays;
+    std::mt19937_64 rng(ao.seed ^ 0x5645524946590000ull);
+    for (long long k = 0; k < opt.verify && !casting.empty(); ++k) {
+      const std::size_t p = casting[rng() % casting.size()];
+      rays.push_back(gen.ray(p, unsigned(rng() % ao.samples)));
+    }
+    verified = run_verify(scene.mesh, *scene.bvh, rays);
+    require_no_genuine(*verified);
+  }
+
   switch (format) {
     case OutputFormat::vtp: write_vtp(opt.output, scene.mesh, ao, opt.max_distance, result); break;
     case OutputFormat::dcc_mesh: io::write_mesh(opt.output, scene.mesh, result.ao, "ambient_occlusion"); break;
@@ -186,12 +207,15 @@ int run_ao(const AoCliOptions& opt) {
         {"mrays_per_second", mrays},
         {"mean_ao", mean_ao},
     };
-    fmt::print("{}\n", j.dump(2));
+    nlohmann::json out = j;
+    if (verified) out["verify"] = verify_json(*verified);
+    fmt::print("{}\n", out.dump(2));
   } else if (!opt.quiet) {
     fmt::print("{}: {} {} x {} samples = {} rays in {:.3f} s ({:.2f} Mrays/s, {} threads; tree built in {:.3f} s)\n",
                opt.mesh, result.ao.size(), ao.per_face ? "faces" : "vertices", ao.samples, result.rays, trace_seconds,
                mrays, limit.threads(), scene.build_seconds);
     fmt::print("mean AO {:.4f}, written to {}\n", mean_ao, opt.output);
+    if (verified) fmt::print("{}\n", verify_text(*verified));
   }
   return 0;
 }
@@ -214,6 +238,8 @@ void add_ao(CLI::App& app, Runner& run) {
       ->check(CLI::IsMember({"file", "area", "angle"}));
   cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
   cmd->add_flag("--quiet", opt->quiet, "no progress bar, no summary");
+  cmd->add_option("--verify", opt->verify, "re-trace K random rays of the run through CGAL; exit 1 on a genuine disagreement")
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([opt, &run] { run = [opt] { return run_ao(*opt); }; });
 }
 

@@ -56,6 +56,7 @@ struct LosCliOptions {
   int threads = 0;
   bool json = false;
   bool quiet = false;
+  long long verify = 0;  ///< re-trace the rays of this many random segments through CGAL
 };
 
 /// A point table read from CSV: positions with their ids and lines.
@@ -195,6 +196,15 @@ void check_traceable(const Points& observers, const Points& targets, const LosCl
 
 // ------------------------------------------------------------------------------ run
 
+/// ".csv" or ".vtp", the formats -o writes; anything else is refused.
+std::string output_extension(const LosCliOptions& opt) {
+  const std::string ext = extension_of(opt.output);
+  if (ext != ".csv" && ext != ".vtp")
+    throw InputError(opt.output + ": unknown output extension '" + fs::path(opt.output).extension().string() +
+                     "' (expected .csv or .vtp)");
+  return ext;
+}
+
 struct Summary {
   std::uint64_t segments = 0, traced = 0, rays = 0, visible = 0;
   double seconds = 0;
@@ -228,10 +238,7 @@ void report(const LosCliOptions& opt, const Scene& scene, const ThreadLimit& lim
 }
 
 int run_pairs(const LosCliOptions& opt) {
-  const std::string ext = extension_of(opt.output);
-  if (ext != ".csv" && ext != ".vtp")
-    throw InputError(opt.output + ": unknown output extension '" + fs::path(opt.output).extension().string() +
-                     "' (expected .csv or .vtp)");
+  const std::string ext = output_extension(opt);
   std::vector<fs::path> outputs{opt.output};
   if (ext == ".vtp") outputs.push_back(io::sibling_path(opt.output, "hits"));
   io::check_output_paths(outputs, std::vector<fs::path>{opt.mesh, opt.pairs});
@@ -257,18 +264,24 @@ int run_pairs(const LosCliOptions& opt) {
   const LosResult result = line_of_sight(*scene.bvh, scene.mesh, segments, los);
   const Summary summary{segments.size(), result.traced, result.rays, result.visible, seconds_since(start)};
   progress.finish();
+  nlohmann::json extra = nlohmann::json::object();
+  if (opt.verify > 0) {
+    const auto rays = sample_segment_rays(segments.size(), opt.verify, result.epsilon,
+                                          [&](std::size_t i) { return segments[i]; });
+    const VerifyReport v = run_verify(scene.mesh, *scene.bvh, rays);
+    require_no_genuine(v);
+    extra["verify"] = verify_json(v);
+    if (!opt.json && !opt.quiet) fmt::print("{}\n", verify_text(v));
+  }
 
   if (ext == ".csv") write_pairs_csv(opt.output, table, scene.mesh, result);
   else write_pairs_vtp(opt.output, opt, segments, scene.mesh, result);
-  report(opt, scene, limit, result.epsilon, summary, nlohmann::json::object());
+  report(opt, scene, limit, result.epsilon, summary, extra);
   return 0;
 }
 
 int run_all_pairs(const LosCliOptions& opt) {
-  const std::string ext = extension_of(opt.output);
-  if (ext != ".csv" && ext != ".vtp")
-    throw InputError(opt.output + ": unknown output extension '" + fs::path(opt.output).extension().string() +
-                     "' (expected .csv or .vtp)");
+  const std::string ext = output_extension(opt);
   std::vector<fs::path> outputs{opt.output};
   if (!opt.matrix.empty()) {
     if (extension_of(opt.matrix) != ".csv")
@@ -311,11 +324,23 @@ int run_all_pairs(const LosCliOptions& opt) {
   }
   const Summary summary{result.pairs, result.traced, result.rays, result.visible, seconds_since(start)};
   progress.finish();
+  std::optional<VerifyReport> verified;
+  if (opt.verify > 0) {
+    const std::size_t nt = targets.positions.size();
+    verified = run_verify(scene.mesh, *scene.bvh,
+                          sample_segment_rays(observers.positions.size() * nt, opt.verify, result.epsilon,
+                                              [&](std::size_t i) {
+                                                return Segment{observers.positions[i / nt], targets.positions[i % nt]};
+                                              }));
+    require_no_genuine(*verified);
+    if (!opt.json && !opt.quiet) fmt::print("{}\n", verify_text(*verified));
+  }
 
   if (ext == ".csv") write_counts_csv(opt.output, observers, targets, result);
   else write_counts_vtp(opt.output, opt, observers, targets, result);
   nlohmann::json extra{{"observers", observers.positions.size()}, {"targets", targets.positions.size()}};
   if (!opt.matrix.empty()) extra["matrix"] = opt.matrix;
+  if (verified) extra["verify"] = verify_json(*verified);
   report(opt, scene, limit, result.epsilon, summary, extra);
   return 0;
 }
@@ -346,6 +371,8 @@ void add_los(CLI::App& app, Runner& run) {
   add_threads_option(*cmd, opt->threads);
   cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
   cmd->add_flag("--quiet", opt->quiet, "no progress bar, no summary");
+  cmd->add_option("--verify", opt->verify, "re-trace K random segments through CGAL; exit 1 on a genuine disagreement")
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([opt, &run] { run = [opt] { return run_los(*opt); }; });
 }
 

@@ -49,6 +49,7 @@ struct VisibilityCliOptions {
   int threads = 0;
   bool json = false;
   bool quiet = false;
+  long long verify = 0;  ///< re-trace this many random (viewpoint, vertex) pairs through CGAL
 };
 
 std::vector<float> flatten(const std::vector<Vec3f>& v) {
@@ -150,6 +151,18 @@ int run_visibility(const VisibilityCliOptions& opt) {
   }
   const double seconds = seconds_since(start);
   progress.finish();
+  std::optional<VerifyReport> verified;
+  if (opt.verify > 0) {
+    // Pairs (viewpoint, vertex) at random, traced as visibility traces them: both halves,
+    // skipping the vertex's own triangles. The facing test involves no ray.
+    const std::size_t nv = scene.mesh.vertex_count();
+    verified = run_verify(
+        scene.mesh, *scene.bvh,
+        sample_segment_rays(viewpoints.size() * nv, opt.verify, result.epsilon,
+                            [&](std::size_t i) { return Segment{viewpoints[i / nv], scene.mesh.positions[i % nv]}; },
+                            [&](std::size_t i) { return std::uint32_t(i % nv); }));
+    require_no_genuine(*verified);
+  }
 
   write_mesh_vtp(opt.output, opt, scene.mesh, viewpoints.size(), result);
   write_viewpoints_vtp(viewpoints_out, opt, viewpoints, result);
@@ -175,6 +188,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
                      {"seconds", seconds},
                      {"mrays_per_second", mrays}};
     if (!opt.mask.empty()) j["mask"] = opt.mask;
+    if (verified) j["verify"] = verify_json(*verified);
     fmt::print("{}\n", j.dump(2));
   } else if (!opt.quiet) {
     fmt::print("{}: {} vertices x {} viewpoints, {} pairs seen ({:.2f}%), {} rays traced in {:.3f} s "
@@ -182,6 +196,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
                opt.mesh, scene.mesh.vertex_count(), viewpoints.size(), result.seen, 100.0 * fraction, result.rays,
                seconds, mrays, limit.threads());
     fmt::print("written to {} and {}\n", opt.output, viewpoints_out.string());
+    if (verified) fmt::print("{}\n", verify_text(*verified));
   }
   return 0;
 }
@@ -200,6 +215,8 @@ void add_visibility(CLI::App& app, Runner& run) {
   add_threads_option(*cmd, opt->threads);
   cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
   cmd->add_flag("--quiet", opt->quiet, "no progress bar, no summary");
+  cmd->add_option("--verify", opt->verify, "re-trace K random (viewpoint, vertex) pairs through CGAL; exit 1 on a genuine disagreement")
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([opt, &run] { run = [opt] { return run_visibility(*opt); }; });
 }
 

@@ -1,16 +1,21 @@
 #pragma once
 // What every subcommand shares: thread limits, the progress bar, loading a mesh and its tree.
 #include <quadvis/bvh.hpp>
+#include <quadvis/los.hpp>
 #include <quadvis/mesh.hpp>
+
+#include <nlohmann/json.hpp>
 
 #include <tbb/global_control.h>
 
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <span>
 #include <string>
 
 namespace quadvis::cli {
@@ -53,6 +58,24 @@ struct Scene {
   double build_seconds = 0;
 };
 Scene load_scene(const std::filesystem::path& mesh_path);
+
+/// `--verify K`: a random K-subset of a run's rays re-traced through CGAL's AABB_tree and
+/// compared ray by ray with the quad-BVH (check.hpp); genuine disagreements make the command
+/// fail. `run_verify` returns the report; `verify_summary` turns it into JSON fields/text.
+struct VerifyReport {
+  std::size_t rays = 0, occlusion_agree = 0, closest_agree = 0, grazing = 0, genuine = 0;
+  double seconds = 0;
+};
+VerifyReport run_verify(const Mesh& mesh, const Tracer& fast, std::span<const Ray> rays);
+/// Fails (RunError naming the count) when the report has a genuine disagreement.
+void require_no_genuine(const VerifyReport& report);
+std::string verify_text(const VerifyReport& report);
+nlohmann::json verify_json(const VerifyReport& report);
+/// The rays (both halves, segment_rays) of up to k segments drawn at random, with a fixed seed,
+/// from n: segment(i) gives segment i and skip(i) the vertex its rays skip (kInvalid: none).
+std::vector<Ray> sample_segment_rays(std::size_t n, long long k, float epsilon,
+                                     const std::function<Segment(std::size_t)>& segment,
+                                     const std::function<std::uint32_t(std::size_t)>& skip = {});
 
 /// Lower-case extension with the dot (".vtp"), "" when there is none.
 std::string extension_of(const std::filesystem::path& path);

@@ -69,6 +69,8 @@ public:
   bool casts_rays(std::size_t point) const { return !(sources_[point].normal == Vec3f{}); }
   /// Writes the options.samples rays of `point` into out (out.size() == samples).
   void rays(std::size_t point, std::span<Ray> out) const;
+  /// Ray `sample` of `point` alone: the same ray rays() writes at index `sample`.
+  Ray ray(std::size_t point, unsigned sample) const;
 
 private:
   struct Source {

@@ -108,17 +108,20 @@ AoRayGenerator::AoRayGenerator(const Mesh& mesh, const AoOptions& opt) : options
   }
 }
 
-void AoRayGenerator::rays(std::size_t point, std::span<Ray> out) const {
+Ray AoRayGenerator::ray(std::size_t point, unsigned sample) const {
   const Source& s = sources_[point];
-  for (unsigned i = 0; i < out.size(); ++i) {
-    Ray& r = out[i];
-    r.origin = s.origin;
-    r.dir = ao_direction(s.normal, i, options_.samples, options_.seed, point);
-    r.tnear = 0.0f;
-    r.tfar = options_.max_distance;
-    r.skip_vertex = s.skip_vertex;
-    r.skip_triangle = s.skip_triangle;
-  }
+  Ray r;
+  r.origin = s.origin;
+  r.dir = ao_direction(s.normal, sample, options_.samples, options_.seed, point);
+  r.tnear = 0.0f;
+  r.tfar = options_.max_distance;
+  r.skip_vertex = s.skip_vertex;
+  r.skip_triangle = s.skip_triangle;
+  return r;
+}
+
+void AoRayGenerator::rays(std::size_t point, std::span<Ray> out) const {
+  for (unsigned i = 0; i < out.size(); ++i) out[i] = ray(point, i);
 }
 
 AoResult ambient_occlusion(const Tracer& tracer, const Mesh& mesh, const AoOptions& opt) {
