@@ -4,9 +4,11 @@
 // 4 of those plus the stated model error of the tessellated scene.
 #include "support/ao_estimate.hpp"
 #include "support/meshes.hpp"
+#include "support/real_meshes.hpp"
 
 #include <quadvis/ao.hpp>
 #include <quadvis/bvh.hpp>
+#include <quadvis/io.hpp>
 #include <quadvis/scenes.hpp>
 
 #include <gtest/gtest.h>
@@ -106,6 +108,84 @@ TEST(Ao, FloorBesideAWallMatchesTheViewFactorAndTendsToOneHalfAtTheFoot) {
   // Nearest the wall, close to the limit of one half.
   const double near_foot = floor_wall_reference(1.0 / n, 0.5);
   EXPECT_NEAR(near_foot, 0.5, 0.05);
+}
+
+// Reference for the open unit box: from a floor point p, a direction is open exactly when its
+// ray leaves through the missing top face [0,1]² × {1} (the walls and floor block the rest).
+double open_box_reference(double px, double py) {
+  const int n = 1000;
+  double open = 0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const double u1 = (i + 0.5) / n, u2 = (j + 0.5) / n;
+      const double r = std::sqrt(u1), phi = 2 * M_PI * u2;
+      const double wx = r * std::cos(phi), wy = r * std::sin(phi), wz = std::sqrt(1 - u1);
+      const double t = 1.0 / wz, x = px + t * wx, y = py + t * wy;
+      open += (x >= 0 && x <= 1 && y >= 0 && y <= 1) ? 1 : 0;
+    }
+  return open / (double(n) * n);
+}
+
+TEST(Ao, OpenBoxFloorSeesTheSkyThroughItsOpeningAndLittleInTheCorner) {
+  const unsigned n = 16;
+  const Mesh mesh = scenes::open_box(n);
+  const auto tracer = Qbvh::build(mesh);
+  AoOptions opt;
+  opt.samples = 8192;
+  const AoRayGenerator gen(mesh, opt);
+  // The floor's centre, a point beside a wall, and the one nearest the inner corner of three
+  // faces (in the limit of tall walls that corner would see a quarter of the sky: 0.25).
+  for (const Vec3f want : {Vec3f{0.5f, 0.5f, 0.0f}, Vec3f{0.0625f, 0.5f, 0.0f}, Vec3f{0.0625f, 0.0625f, 0.0f}}) {
+    std::size_t v = mesh.positions.size();
+    for (std::size_t i = 0; i < mesh.positions.size(); ++i)
+      if (mesh.positions[i] == want) v = i;
+    ASSERT_LT(v, mesh.positions.size());
+    const double expected = open_box_reference(want.x, want.y);
+    EXPECT_NEAR(ao_at(*tracer, gen, opt.samples, v), expected, 4 * sigma(expected, opt.samples) + 2e-3)
+        << want.x << "," << want.y;
+  }
+}
+
+TEST(Ao, AVertexInsideAClosedMeshIsFullyOccluded) {
+  // A closed sphere with a small triangle floating at its centre: every ray from the triangle's
+  // vertices hits the sphere.
+  Mesh mesh = scenes::icosphere(3, 1.0f);
+  const auto base = std::uint32_t(mesh.positions.size());
+  mesh.positions.insert(mesh.positions.end(), {{0, 0, 0}, {0.1f, 0, 0}, {0, 0.1f, 0}});
+  const std::uint32_t tri[3] = {base, base + 1, base + 2};
+  mesh.add_polygon(tri, 3);
+  diagnose(mesh);
+  const auto tracer = Qbvh::build(mesh);
+  AoOptions opt;
+  opt.samples = 256;
+  const AoResult r = ambient_occlusion(*tracer, mesh, opt);
+  for (std::uint32_t v = base; v < base + 3; ++v) EXPECT_EQ(r.ao[v], 0.0f) << "vertex " << v;
+}
+
+TEST(Ao, FewSamplesConvergeToManyWithinTheEstimatorsPredictedError) {
+  QUADVIS_REQUIRE_REAL_MESH(path, "cow.off");
+  const Mesh mesh = io::read_mesh(path);
+  const auto tracer = Qbvh::build(mesh);
+  AoOptions few, many;
+  few.samples = 64;
+  many.samples = 4096;
+  many.seed = 99;
+  const AoResult a = ambient_occlusion(*tracer, mesh, few);
+  const AoResult b = ambient_occlusion(*tracer, mesh, many);
+  // Independent directions would give a mean squared error of p(1-p)/64 per vertex (plus the
+  // 4096-sample estimate's own, 64 times smaller); the stratified set must do no worse.
+  double sq = 0, predicted = 0;
+  for (std::size_t v = 0; v < a.ao.size(); ++v) {
+    const double d = double(a.ao[v]) - double(b.ao[v]);
+    sq += d * d;
+    const double p = b.ao[v];
+    predicted += p * (1 - p) * (1.0 / 64 + 1.0 / 4096);
+  }
+  const double rms = std::sqrt(sq / double(a.ao.size())), rms_predicted = std::sqrt(predicted / double(a.ao.size()));
+  RecordProperty("rms_x1e6", int(rms * 1e6));
+  RecordProperty("rms_predicted_x1e6", int(rms_predicted * 1e6));
+  EXPECT_GT(rms, 0.0);  // the two runs are different estimates
+  EXPECT_LE(rms, rms_predicted) << "rms " << rms << " predicted " << rms_predicted;
 }
 
 TEST(Ao, SameBytesForAnyThreadCountAndOnRerun) {
