@@ -64,26 +64,28 @@ TEST(Ao, BottomOfAWellSeesTheSkyAsRSquaredOverRSquaredPlusHSquared) {
   }
 }
 
-// Reference for the floor/wall scene, by quadrature over the cosine-weighted hemisphere
-// (independent of any tracer): the fraction of directions from (d, y, 0) that pass the
-// finite wall x = 0, 0 <= y' <= 1, 0 <= z' <= 1.
-double floor_wall_reference(double d, double y) {
+// The cosine-weighted fraction of the hemisphere (normal +z) where open(wx, wy, wz) holds, by a
+// 1000 × 1000 midpoint quadrature through Malley's map: a reference independent of any tracer.
+template <class Open>
+double cosine_quadrature(Open open) {
   const int n = 1000;
-  double open = 0;
+  double sum = 0;
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) {
       const double u1 = (i + 0.5) / n, u2 = (j + 0.5) / n;
       const double r = std::sqrt(u1), phi = 2 * M_PI * u2;
-      const double wx = r * std::cos(phi), wy = r * std::sin(phi), wz = std::sqrt(1 - u1);
-      bool blocked = false;
-      if (wx < 0) {
-        const double t = d / -wx;
-        const double hy = y + t * wy, hz = t * wz;
-        blocked = hy >= 0 && hy <= 1 && hz <= 1;
-      }
-      open += blocked ? 0 : 1;
+      sum += open(r * std::cos(phi), r * std::sin(phi), std::sqrt(1 - u1)) ? 1 : 0;
     }
-  return open / (double(n) * n);
+  return sum / (double(n) * n);
+}
+
+// Floor/wall: from (d, y, 0), the directions that pass the finite wall x = 0, 0 <= y' <= 1, 0 <= z' <= 1.
+double floor_wall_reference(double d, double y) {
+  return cosine_quadrature([&](double wx, double wy, double wz) {
+    if (wx >= 0) return true;
+    const double t = d / -wx, hy = y + t * wy, hz = t * wz;
+    return !(hy >= 0 && hy <= 1 && hz <= 1);
+  });
 }
 
 TEST(Ao, FloorBesideAWallMatchesTheViewFactorAndTendsToOneHalfAtTheFoot) {
@@ -110,20 +112,13 @@ TEST(Ao, FloorBesideAWallMatchesTheViewFactorAndTendsToOneHalfAtTheFoot) {
   EXPECT_NEAR(near_foot, 0.5, 0.05);
 }
 
-// Reference for the open unit box: from a floor point p, a direction is open exactly when its
-// ray leaves through the missing top face [0,1]² × {1} (the walls and floor block the rest).
+// Open unit box: from a floor point p, a direction is open exactly when its ray leaves through
+// the missing top face [0,1]² × {1} (the walls and floor block the rest).
 double open_box_reference(double px, double py) {
-  const int n = 1000;
-  double open = 0;
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) {
-      const double u1 = (i + 0.5) / n, u2 = (j + 0.5) / n;
-      const double r = std::sqrt(u1), phi = 2 * M_PI * u2;
-      const double wx = r * std::cos(phi), wy = r * std::sin(phi), wz = std::sqrt(1 - u1);
-      const double t = 1.0 / wz, x = px + t * wx, y = py + t * wy;
-      open += (x >= 0 && x <= 1 && y >= 0 && y <= 1) ? 1 : 0;
-    }
-  return open / (double(n) * n);
+  return cosine_quadrature([&](double wx, double wy, double wz) {
+    const double t = 1.0 / wz, x = px + t * wx, y = py + t * wy;
+    return x >= 0 && x <= 1 && y >= 0 && y <= 1;
+  });
 }
 
 TEST(Ao, OpenBoxFloorSeesTheSkyThroughItsOpeningAndLittleInTheCorner) {
