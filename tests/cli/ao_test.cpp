@@ -30,12 +30,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+std::string slurp(const fs::path& p) { return read_file(p); }
 
 /// A CSV as `ao` writes it: the header line, and each row's numbers (floats, as written).
 struct Csv {

@@ -316,12 +316,11 @@ TEST(LosCli, AllPairsStreamsInBoundedMemory) {
   dir.write("a10.csv", test::points_csv(test::random_points(10, {-50, -50, 20}, {50, 50, 30}, 53)));
   dir.write("b10.csv", test::points_csv(test::random_points(10, {-50, -50, -30}, {50, 50, -20}, 54)));
   const std::string mesh = test::data_file("icosphere.off").string();
-  const auto [small_status, small_kib] =
-      test::run_quadvis_peak_kib({"los", mesh, "--from", "a10.csv", "--to", "b10.csv", "-o", "small.csv"}, dir.path());
-  ASSERT_EQ(small_status, 0);
-  const auto [large_status, large_kib] =
-      test::run_quadvis_peak_kib({"los", mesh, "--from", "a.csv", "--to", "b.csv", "-o", "large.csv"}, dir.path());
-  ASSERT_EQ(large_status, 0);
+  const auto small = test::run_quadvis({"los", mesh, "--from", "a10.csv", "--to", "b10.csv", "-o", "small.csv"}, dir.path());
+  ASSERT_EQ(small.status, 0) << small.err;
+  const auto large = test::run_quadvis({"los", mesh, "--from", "a.csv", "--to", "b.csv", "-o", "large.csv"}, dir.path());
+  ASSERT_EQ(large.status, 0) << large.err;
+  const long small_kib = small.peak_kib, large_kib = large.peak_kib;
   EXPECT_LT(large_kib - small_kib, 24 * 1024) << "peak " << large_kib << " KiB vs " << small_kib << " KiB";
   const auto counts = csv_rows(slurp(dir / "large.csv"));
   ASSERT_EQ(counts.size(), 1u + 10000 + 6000);

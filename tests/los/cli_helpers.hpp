@@ -1,32 +1,19 @@
 #pragma once
 // What the end-to-end tests of `los` and `visibility` share: CSV text in and out, and the peak
-// memory of a run of the binary.
+// memory of a run of the binary (RunResult::peak_kib).
 #include "support/run.hpp"
 
 #include <quadvis/vec3.hpp>
 
 #include <charconv>
-#include <fstream>
 #include <sstream>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
-
-extern char** environ;
 
 namespace quadvis::test {
 
-inline std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+inline std::string slurp(const std::filesystem::path& p) { return read_file(p); }
 
 /// A float as the shortest text that reads back as the same float.
 inline std::string text_of(float x) {
@@ -59,29 +46,6 @@ inline std::vector<std::vector<std::string>> csv_rows(const std::string& text) {
     rows.push_back(std::move(fields));
   }
   return rows;
-}
-
-/// Runs the quadvis binary like run_quadvis (output discarded) and returns its exit status and
-/// peak resident memory in KiB (getrusage of the waited-for child).
-inline std::pair<int, long> run_quadvis_peak_kib(const std::vector<std::string>& args, const std::filesystem::path& cwd) {
-  std::vector<std::string> argv_s{QUADVIS_BINARY};
-  argv_s.insert(argv_s.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (auto& a : argv_s) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-  posix_spawn_file_actions_addchdir_np(&fa, cwd.c_str());
-  pid_t pid = 0;
-  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) throw std::runtime_error("cannot start " + argv_s[0]);
-  int status = 0;
-  rusage usage{};
-  ::wait4(pid, &status, 0, &usage);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status), usage.ru_maxrss};
 }
 
 }  // namespace quadvis::test

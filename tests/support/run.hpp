@@ -9,7 +9,11 @@ namespace quadvis::test {
 struct RunResult {
   int status = -1;      ///< exit status (128 + signal when killed)
   std::string out, err; ///< stdout and stderr
+  long peak_kib = 0;    ///< peak resident memory of the run (getrusage of the waited-for child)
 };
+
+/// The whole file as bytes ("" when it cannot be read).
+std::string read_file(const std::filesystem::path& path);
 
 /// Runs the quadvis binary under test with `args` (no shell), in working directory `cwd`
 /// (default: the current one), and waits for it.
