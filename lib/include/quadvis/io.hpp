@@ -73,6 +73,11 @@ PolyData read_vtp(const std::filesystem::path& path);
 void write_mesh(const std::filesystem::path& path, const Mesh& mesh, std::span<const float> value = {},
                 const std::string& value_name = "ambient_occlusion");
 
+/// Throws InputError when `path` cannot name an output file: it names a folder, or its folder
+/// is missing or not a folder. (write_atomically checks this first; commands call it before
+/// any work so a bad -o fails at once.)
+void check_output_folder(const std::filesystem::path& path);
+
 /// Runs write(tmp) for a temporary path in path's folder, then renames tmp to path.
 /// On any exception the temporary file is removed and the exception propagates; an existing
 /// file at `path` is untouched until the rename. Throws InputError when the folder is missing.

@@ -46,7 +46,7 @@ void remove_quietly(const fs::path& path) {
 
 }  // namespace
 
-void write_atomically(const fs::path& path, const std::function<void(const fs::path& tmp)>& write) {
+void check_output_folder(const fs::path& path) {
   if (path.filename().empty()) throw InputError(path.string() + ": output path names a folder, not a file");
   const fs::path folder = path.parent_path().empty() ? fs::path(".") : path.parent_path();
   std::error_code ec;
@@ -54,6 +54,10 @@ void write_atomically(const fs::path& path, const std::function<void(const fs::p
   if (!fs::exists(status)) throw InputError(path.string() + ": output folder does not exist");
   if (!fs::is_directory(status)) throw InputError(path.string() + ": " + folder.string() + " is not a folder");
   if (fs::is_directory(path, ec)) throw InputError(path.string() + ": is a folder, not a file");
+}
+
+void write_atomically(const fs::path& path, const std::function<void(const fs::path& tmp)>& write) {
+  check_output_folder(path);
 
   const fs::path tmp = temporary_path_for(path);
   try {
@@ -62,6 +66,7 @@ void write_atomically(const fs::path& path, const std::function<void(const fs::p
     remove_quietly(tmp);
     throw;
   }
+  std::error_code ec;
   if (!fs::exists(tmp, ec)) throw RunError(path.string() + ": the writer produced no file");
   fs::rename(tmp, path, ec);
   if (ec) {

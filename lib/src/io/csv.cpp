@@ -280,15 +280,11 @@ namespace {
 
 void check_output_path(const fs::path& path, std::span<const fs::path> inputs) {
   if (path.empty()) throw InputError("output path is empty");
-  if (path.filename().empty()) throw InputError(path.string() + ": output path names a folder, not a file");
+  check_output_folder(path);
   const fs::path folder = path.parent_path().empty() ? fs::path(".") : path.parent_path();
-  std::error_code ec;
-  const fs::file_status status = fs::status(folder, ec);
-  if (!fs::exists(status)) throw InputError(path.string() + ": output folder does not exist");
-  if (!fs::is_directory(status)) throw InputError(path.string() + ": " + folder.string() + " is not a folder");
   if (::access(folder.c_str(), W_OK | X_OK) != 0)
     throw InputError(path.string() + ": output folder " + folder.string() + " is not writable");
-  if (fs::is_directory(path, ec)) throw InputError(path.string() + ": is a folder, not a file");
+  std::error_code ec;
   if (!fs::exists(path, ec)) return;
   for (const fs::path& input : inputs)
     if (fs::equivalent(path, input, ec))
