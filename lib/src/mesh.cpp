@@ -246,6 +246,14 @@ double surface_area(const Mesh& mesh) {
   return area;
 }
 
+bool skips(const Mesh& mesh, const Ray& ray, std::uint32_t triangle) {
+  if (triangle == ray.skip_triangle) return true;
+  if (ray.skip_vertex >= mesh.positions.size()) return false;
+  const Triangle& t = mesh.triangles[triangle];
+  return has_corner_at(mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]],
+                       mesh.positions[ray.skip_vertex]);
+}
+
 bool is_degenerate(const Mesh& mesh, std::size_t t) {
   const Vec3d c = triangle_cross(mesh, mesh.triangles[t]);
   return c.x == 0 && c.y == 0 && c.z == 0;

@@ -181,6 +181,40 @@ TEST_P(EveryTracer, SkipRuleIgnoresTrianglesAroundTheSourceVertex) {
   EXPECT_EQ(h.t, 1.0f);
 }
 
+TEST_P(EveryTracer, SkipRuleGoesByPositionSoUnweldedSeamsAndCoincidentLayersAreSkipped) {
+  // Two coincident unwelded layers at z = 0 above a plane at z = -1: from every vertex of the
+  // layers, rays up meet nothing (every triangle with a corner there is skipped, whichever
+  // copy of the vertex it uses), rays down meet the plane below. Naming a vertex by index
+  // only would leave the other copies' triangles to be hit at t = 0.
+  const test::SeamScene scene = test::seam_scene(4);
+  const auto tracer = test::make_tracer(GetParam(), scene.mesh);
+  std::vector<Ray> up, down;
+  std::uint64_t seed = 7;
+  for (std::uint32_t v = 0; v < scene.top_vertices; ++v)
+    for (int k = 0; k < 8; ++k) {
+      Vec3f d = test::random_direction(seed);
+      d.z = std::fabs(d.z) + 0.01f;
+      Ray r = ray(scene.mesh.positions[v], d);
+      r.skip_vertex = v;
+      up.push_back(r);
+      r.dir = {0.5f * d.x, 0.5f * d.y, -1.0f};  // meets z = -1 within [-0.5, 1.5]²
+      down.push_back(r);
+    }
+  EXPECT_EQ(count_hits(*tracer, up), 0u);
+  std::vector<Hit> hits(down.size());
+  tracer->intersect(down, hits);
+  for (std::size_t i = 0; i < down.size(); ++i) {
+    ASSERT_TRUE(hits[i].hit()) << i;
+    EXPECT_GE(hits[i].triangle, scene.top_triangles) << i;
+    EXPECT_NEAR(down[i].origin.z + hits[i].t * down[i].dir.z, -1.0f, 1e-5f) << i;
+  }
+  expect_same_as_brute_force(*tracer, scene.mesh, up);
+  expect_same_as_brute_force(*tracer, scene.mesh, down);
+  // A skip_vertex that is no vertex of the mesh skips nothing: the layers are hit at t = 0.
+  for (Ray& r : up) r.skip_vertex = std::uint32_t(scene.mesh.positions.size());
+  EXPECT_EQ(count_hits(*tracer, up), up.size());
+}
+
 TEST_P(EveryTracer, ClosedTorusIsWatertightFromOutsideAndInside) {
   const float R = 1.0f;
   const Mesh mesh = scenes::torus(R, 0.3f, 96, 48);

@@ -10,6 +10,7 @@
 #include <quadvis/ray.hpp>
 #include <quadvis/tracer.hpp>
 
+#include "support/meshes.hpp"
 #include "support/real_meshes.hpp"
 
 #include <gtest/gtest.h>
@@ -254,6 +255,26 @@ TEST(CgalTracer, SkipRuleOnALoneTriangle) {
     ASSERT_TRUE(h.hit());
     EXPECT_EQ(h.triangle, 0u);
     EXPECT_EQ(h.t, 1.0f);
+  }
+}
+
+TEST(CgalTracer, SkipRuleGoesByPositionSoUnweldedSeamsAndCoincidentLayersAreSkipped) {
+  // The oracle applies the same rule as the quad-BVH (tests/bvh/bvh_test.cpp has the same
+  // scene): from each vertex of two coincident unwelded layers at z = 0, a ray up meets
+  // nothing and a ray down meets the plane z = -1 beneath.
+  const test::SeamScene scene = test::seam_scene(3);
+  const auto tracer = check::make_cgal_tracer(scene.mesh);
+  for (std::uint32_t v = 0; v < scene.top_vertices; ++v) {
+    const Vec3f p = scene.mesh.positions[v];
+    const Ray up = with_skip_vertex(make_ray(p, {0.3f, -0.2f, 1.0f}), v);
+    EXPECT_FALSE(tracer->occluded(up)) << v;
+    EXPECT_FALSE(tracer->intersect(up).hit()) << v;
+    const Ray down = with_skip_vertex(make_ray(p, {0.0f, 0.0f, -1.0f}), v);
+    EXPECT_TRUE(tracer->occluded(down)) << v;
+    const Hit h = tracer->intersect(down);
+    ASSERT_TRUE(h.hit()) << v;
+    EXPECT_GE(h.triangle, scene.top_triangles) << v;
+    EXPECT_EQ(h.t, 1.0f) << v;
   }
 }
 

@@ -14,9 +14,7 @@ Hit trace_all(const Mesh& mesh, const std::vector<std::uint8_t>& degenerate, con
   float tfar = ray.tfar;
   for (std::uint32_t id = 0; id < mesh.triangles.size(); ++id) {
     const Triangle& t = mesh.triangles[id];
-    if (id == ray.skip_triangle) continue;
-    if (ray.skip_vertex != kInvalid && (t[0] == ray.skip_vertex || t[1] == ray.skip_vertex || t[2] == ray.skip_vertex))
-      continue;
+    if (skips(mesh, ray, id)) continue;
     if (degenerate[id]) continue;
     geometry::TriangleHit h;
     if (!geometry::intersect_watertight(w, mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]], tfar, h))

@@ -1,5 +1,7 @@
 #include "support/meshes.hpp"
 
+#include <quadvis/scenes.hpp>
+
 #include <random>
 
 namespace quadvis::test {
@@ -24,6 +26,26 @@ Mesh random_soup(std::size_t n, std::uint64_t seed, float size) {
     t.push_back({base, base + 1, base + 2});
   }
   return make_mesh(std::move(p), t);
+}
+
+SeamScene seam_scene(unsigned n) {
+  const Mesh grid = scenes::grid_plane(n, 1.0f);
+  std::vector<Vec3f> p;
+  std::vector<Triangle> t;
+  for (int layer = 0; layer < 2; ++layer)
+    for (const Triangle& g : grid.triangles) {
+      const auto base = std::uint32_t(p.size());
+      for (int k = 0; k < 3; ++k) p.push_back(grid.positions[g[k]]);
+      t.push_back({base, base + 1, base + 2});
+    }
+  SeamScene s;
+  s.top_vertices = std::uint32_t(p.size());
+  s.top_triangles = std::uint32_t(t.size());
+  const auto base = std::uint32_t(p.size());
+  for (const Vec3f& q : grid.positions) p.push_back({5.0f * q.x - 2.0f, 5.0f * q.y - 2.0f, -1.0f});
+  for (const Triangle& g : grid.triangles) t.push_back({base + g[0], base + g[1], base + g[2]});
+  s.mesh = make_mesh(std::move(p), t);
+  return s;
 }
 
 }  // namespace quadvis::test

@@ -25,8 +25,8 @@ namespace {
 /// the filter, so the filter can cast it to this.
 struct SkipContext {
   RTCIntersectContext ctx;
-  const std::uint32_t* triangles;
-  std::uint32_t skip_vertex, skip_triangle;
+  const Mesh* mesh;
+  const Ray* ray;
 };
 
 void skip_filter(const RTCFilterFunctionNArguments* args) {
@@ -34,10 +34,7 @@ void skip_filter(const RTCFilterFunctionNArguments* args) {
   for (unsigned i = 0; i < args->N; ++i) {
     if (args->valid[i] != -1) continue;
     const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
-    const std::uint32_t* v = sc->triangles + 3 * std::size_t(prim);
-    if (prim == sc->skip_triangle ||
-        (sc->skip_vertex != kInvalid && (v[0] == sc->skip_vertex || v[1] == sc->skip_vertex || v[2] == sc->skip_vertex)))
-      args->valid[i] = 0;
+    if (skips(*sc->mesh, *sc->ray, prim)) args->valid[i] = 0;
   }
 }
 
@@ -48,9 +45,8 @@ bool monitor(void* user, std::ptrdiff_t bytes, bool) {
 
 void init_context(SkipContext& sc, const Mesh& mesh, const Ray& r) {
   rtcInitIntersectContext(&sc.ctx);
-  sc.triangles = mesh.triangles.empty() ? nullptr : mesh.triangles.front().data();
-  sc.skip_vertex = r.skip_vertex;
-  sc.skip_triangle = r.skip_triangle;
+  sc.mesh = &mesh;
+  sc.ray = &r;
   if (r.skip_vertex != kInvalid || r.skip_triangle != kInvalid) sc.ctx.filter = &skip_filter;
 }
 

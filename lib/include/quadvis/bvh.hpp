@@ -45,7 +45,7 @@ struct BvhStats {
 };
 
 /// Binary BVH: 32-byte nodes, scalar traversal. The baseline the quad-BVH is measured against.
-/// The mesh must outlive the tracer (the skip rule reads its triangles).
+/// The mesh must outlive the tracer (the skip rule reads its vertices).
 class Bvh2 final : public Tracer {
 public:
   static std::unique_ptr<Bvh2> build(const Mesh& mesh, const BuildOptions& options = {});

@@ -1,6 +1,7 @@
 #pragma once
 /// \file The mesh as every layer sees it: flat arrays of our own types.
 
+#include <quadvis/ray.hpp>
 #include <quadvis/vec3.hpp>
 
 #include <array>
@@ -56,6 +57,10 @@ Aabb bounds(const Mesh& mesh);
 double surface_area(const Mesh& mesh);
 /// True when triangle t has zero area (its cross product is exactly zero in double).
 bool is_degenerate(const Mesh& mesh, std::size_t t);
+
+/// The self-intersection rule of ray.hpp for one triangle of this mesh: true when `triangle`
+/// is the ray's skip_triangle or has a corner exactly at the position of its skip_vertex.
+bool skips(const Mesh& mesh, const Ray& ray, std::uint32_t triangle);
 /// Fills every field of mesh.diagnostics except halfedge_rejected_faces (the importer's).
 void diagnose(Mesh& mesh);
 

@@ -13,8 +13,14 @@ inline constexpr std::uint32_t kInvalid = std::numeric_limits<std::uint32_t>::ma
 /// A ray origin + t·dir for t in [tnear, tfar]. dir need not be normalised; t is in units of dir.
 ///
 /// Self-intersection rule (shared by every tracer, so the oracle answers the same question):
-/// triangles incident to `skip_vertex` and the triangle `skip_triangle` are never hit.
-/// Rays leaving a vertex set skip_vertex; rays leaving a face centroid set skip_triangle.
+/// the triangle `skip_triangle`, and every triangle with a corner exactly at the position of
+/// `skip_vertex`, are never hit. Rays leaving a vertex set skip_vertex; rays leaving a face
+/// centroid set skip_triangle. The rule goes by position, not by index, so that unwelded
+/// copies of a vertex (scenes assembled from separate objects, seams of UV charts) are
+/// skipped too: a ray from point x can meet a triangle with a corner at x only at t = 0
+/// (or along its plane, which the watertight test counts as a miss), so the rule drops
+/// nothing a ray leaving x could genuinely hit. A skip_vertex that is not a vertex of the
+/// mesh skips nothing.
 struct Ray {
   Vec3f origin;
   float tnear = 0.0f;
@@ -23,6 +29,11 @@ struct Ray {
   std::uint32_t skip_vertex = kInvalid;
   std::uint32_t skip_triangle = kInvalid;
 };
+
+/// The skip rule's test by position: one of the corners a, b, c is exactly at p.
+inline bool has_corner_at(const Vec3f& a, const Vec3f& b, const Vec3f& c, const Vec3f& p) {
+  return a == p || b == p || c == p;
+}
 
 /// A closest hit: origin + t·dir = (1-u-v)·A + u·B + v·C of triangle `triangle`.
 /// triangle == kInvalid on a miss (then t is +inf).

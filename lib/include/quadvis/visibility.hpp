@@ -57,8 +57,9 @@ struct VisibilityResult {
 
 /// Vertex v is seen from viewpoint c when segment c→v is visible (line_of_sight's ε window at
 /// both ends, traced as segment_rays) and, with options.facing, v's normal faces c. The
-/// triangles incident to v never block c→v (see visibility.cpp for why that is exact, not a loss). Vertices are handled in
-/// blocks, so with on_block the bits of any number of viewpoints stream out in bounded memory.
+/// triangles with a corner at v's position never block c→v (the skip rule of ray.hpp; see
+/// visibility.cpp for why that is exact, not a loss). Vertices are handled in blocks, so with
+/// on_block the bits of any number of viewpoints stream out in bounded memory.
 /// So a viewpoint inside a closed mesh with outward normals sees none of its vertices (each faces
 /// away); without facing it sees those of the inner side that no other part of the surface hides
 /// (all of them for a convex mesh).

@@ -61,7 +61,6 @@ bool Bvh2::Impl::trace(const Ray& ray, Hit* best) const {
   BoxRay br{ray.origin, {1.0f / ray.dir.x, 1.0f / ray.dir.y, 1.0f / ray.dir.z}, {}};
   for (int k = 0; k < 3; ++k) br.neg[k] = std::signbit(br.inv[k]);
   const bool has_skip = ray.skip_vertex != kInvalid || ray.skip_triangle != kInvalid;
-  const std::uint32_t* mesh_tris = mesh->triangles.empty() ? nullptr : mesh->triangles.front().data();
   float tfar = ray.tfar;
   bool found = false;
   struct Entry {
@@ -82,7 +81,7 @@ bool Bvh2::Impl::trace(const Ray& ray, Hit* best) const {
         const Tri1& tri = tris[i];
         geometry::TriangleHit h;
         if (!geometry::intersect_watertight(w, tri.a, tri.b, tri.c, tfar, h)) continue;
-        if (has_skip && bvh::skipped(mesh_tris, tri.id, ray.skip_vertex, ray.skip_triangle)) continue;
+        if (has_skip && skips(*mesh, ray, tri.id)) continue;
         if (AnyHit) return true;
         if (!found || h.t < best->t || (h.t == best->t && tri.id < best->triangle)) {
           *best = {h.t, tri.id, h.u, h.v};

@@ -93,7 +93,8 @@ std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options,
   impl->kernels = &kernels_for(isa);
   impl->view.nodes = impl->tree.nodes.empty() ? nullptr : impl->tree.nodes.data();
   impl->view.blocks = impl->tree.blocks.data();
-  impl->view.mesh_triangles = mesh.triangles.empty() ? nullptr : mesh.triangles.front().data();
+  impl->view.mesh_positions = mesh.positions.data();
+  impl->view.mesh_vertices = mesh.positions.size();
   return std::unique_ptr<Qbvh>(new Qbvh(std::move(impl)));
 }
 

@@ -31,10 +31,12 @@ struct TraversalRay {
   VF wo_x, wo_y, wo_z;  // origin in the permuted axes of the watertight test
   VF sx, sy, sz;        // its shear constants
   VF tnear;
-  std::uint32_t skip_vertex, skip_triangle;
-  const std::uint32_t* mesh_triangles;  // non-null only when the ray has a skip rule
+  bool has_skip;           // the ray has a skip rule (ray.hpp)
+  bool skip_by_position;   // ... that names a vertex, at skip_position
+  Vec3f skip_position;
+  std::uint32_t skip_triangle;
 
-  TraversalRay(const Ray& r, const std::uint32_t* triangles) : w(geometry::prepare_watertight(r)) {
+  TraversalRay(const Ray& r, const Vec3f* positions, std::size_t vertices) : w(geometry::prepare_watertight(r)) {
     wo_x = VF::broadcast(w.origin[w.kx]);
     wo_y = VF::broadcast(w.origin[w.ky]);
     wo_z = VF::broadcast(w.origin[w.kz]);
@@ -42,7 +44,10 @@ struct TraversalRay {
     sy = VF::broadcast(w.sy);
     sz = VF::broadcast(w.sz);
     tnear = VF::broadcast(r.tnear);
-    mesh_triangles = (r.skip_vertex != kInvalid || r.skip_triangle != kInvalid) ? triangles : nullptr;
+    skip_by_position = r.skip_vertex < vertices;
+    skip_position = skip_by_position ? positions[r.skip_vertex] : Vec3f{};
+    skip_triangle = r.skip_triangle;
+    has_skip = skip_by_position || skip_triangle != kInvalid;
     ox = VF::broadcast(r.origin.x);
     oy = VF::broadcast(r.origin.y);
     oz = VF::broadcast(r.origin.z);
@@ -53,8 +58,6 @@ struct TraversalRay {
     neg_x = std::signbit(inv_x);
     neg_y = std::signbit(inv_y);
     neg_z = std::signbit(inv_z);
-    skip_vertex = r.skip_vertex;
-    skip_triangle = r.skip_triangle;
   }
 };
 
@@ -83,23 +86,19 @@ inline unsigned box_test(const TraversalRay<Isa>& r, const WideNode4& n, float t
   return cmp_le(entry, exit);
 }
 
-/// The self-intersection rule (ray.hpp): triangles incident to the ray's source vertex, and
-/// its source triangle, are never hit. Checked only for lanes that hit.
-inline bool skipped(const std::uint32_t* mesh_triangles, std::uint32_t id, std::uint32_t skip_vertex,
-                    std::uint32_t skip_triangle) {
-  if (id == skip_triangle) return true;
-  if (skip_vertex == kInvalid) return false;
-  const std::uint32_t* v = mesh_triangles + 3 * std::size_t(id);
-  return v[0] == skip_vertex || v[1] == skip_vertex || v[2] == skip_vertex;
-}
-
-/// Lanes of `tri` among `lanes` whose triangle the ray's skip rule excludes.
+/// Lanes of `tri` among `lanes` whose triangle the ray's skip rule (ray.hpp) excludes: its
+/// source triangle, and triangles with a corner at its source vertex's position (compared on
+/// the block's own copies of the vertices, which are the mesh's floats). Checked only for
+/// lanes that hit.
 template <class Isa>
 inline unsigned skipped_lanes(const TraversalRay<Isa>& r, const Tri4& tri, unsigned lanes) {
   unsigned out = 0;
   for (; lanes; lanes &= lanes - 1) {
     const int i = std::countr_zero(lanes);
-    if (skipped(r.mesh_triangles, tri.id[i], r.skip_vertex, r.skip_triangle)) out |= 1u << i;
+    const auto corner = [&](const float (&v)[3][4]) { return Vec3f{v[0][i], v[1][i], v[2][i]}; };
+    if (tri.id[i] == r.skip_triangle ||
+        (r.skip_by_position && has_corner_at(corner(tri.a), corner(tri.b), corner(tri.c), r.skip_position)))
+      out |= 1u << i;
   }
   return out;
 }
@@ -137,7 +136,7 @@ inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float
     const VF inv_det = VF::broadcast(1.0f) / det;
     const VF t = T * inv_det;
     mask &= cmp_ge(t, r.tnear) & cmp_le(t, VF::broadcast(tfar));
-    if (mask && r.mesh_triangles) mask &= ~skipped_lanes(r, tri, mask);
+    if (mask && r.has_skip) mask &= ~skipped_lanes(r, tri, mask);
     if (mask) {
       t.store(t_out);
       (V * inv_det).store(u_out);
@@ -145,7 +144,7 @@ inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float
     }
     hits = mask;
   }
-  if (zero_edge && r.mesh_triangles) zero_edge &= ~skipped_lanes(r, tri, zero_edge);
+  if (zero_edge && r.has_skip) zero_edge &= ~skipped_lanes(r, tri, zero_edge);
   for (unsigned z = zero_edge; z; z &= z - 1) {
     const int i = std::countr_zero(z);
     geometry::TriangleHit h;
@@ -166,7 +165,7 @@ inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float
 template <class Isa, bool AnyHit>
 inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
   if (!bvh.nodes) return false;
-  const TraversalRay<Isa> r(ray, bvh.mesh_triangles);
+  const TraversalRay<Isa> r(ray, bvh.mesh_positions, bvh.mesh_vertices);
   if (!r.w.valid) return false;
   float tfar = ray.tfar;
   bool found = false;

@@ -43,7 +43,8 @@ static_assert(sizeof(Tri4) == 160);
 struct QbvhView {
   const WideNode4* nodes = nullptr;   ///< nodes[0] is the root; null for an empty tree
   const Tri4* blocks = nullptr;
-  const std::uint32_t* mesh_triangles = nullptr;  ///< 3 vertex indices per triangle (skip rule)
+  const Vec3f* mesh_positions = nullptr;  ///< the mesh's vertices: where a ray's skip_vertex is
+  std::size_t mesh_vertices = 0;
 };
 
 /// Traversal stack depth bound: the builder caps the binary depth (see build_binned_sah.hpp),

@@ -78,21 +78,14 @@ using Tree = CGAL::AABB_tree<Traits>;
 /// The self-intersection rule of ray.hpp as CGAL's skip functor: true means "never hit".
 class SkipRule {
 public:
-  SkipRule(const std::vector<Triangle>& triangles, const Ray& ray)
-      : triangles_(&triangles), vertex_(ray.skip_vertex), triangle_(ray.skip_triangle) {}
+  SkipRule(const Mesh& mesh, const Ray& ray) : mesh_(&mesh), ray_(ray) {}
 
-  bool active() const { return vertex_ != kInvalid || triangle_ != kInvalid; }
-  bool operator()(std::uint32_t id) const {
-    if (id == triangle_) return true;
-    if (vertex_ == kInvalid) return false;
-    const Triangle& t = (*triangles_)[id];
-    return t[0] == vertex_ || t[1] == vertex_ || t[2] == vertex_;
-  }
+  bool active() const { return ray_.skip_vertex != kInvalid || ray_.skip_triangle != kInvalid; }
+  bool operator()(std::uint32_t id) const { return skips(*mesh_, ray_, id); }
 
 private:
-  const std::vector<Triangle>* triangles_;  // a pointer, not a reference: CGAL copies the functor
-  std::uint32_t vertex_;
-  std::uint32_t triangle_;
+  const Mesh* mesh_;  // a pointer, not a reference: CGAL copies the functor
+  Ray ray_;
 };
 
 /// Traversal traits (the concept AABB_tree::traversal drives: go_further, intersection,
@@ -229,7 +222,7 @@ private:
   bool occluded_one(const Ray& ray) const {
     const std::optional<Query> query = make_query(ray);
     if (!query || tree_.empty()) return false;
-    const SkipRule skip(mesh_.triangles, ray);
+    const SkipRule skip(mesh_, ray);
     return std::visit(
         [&](const auto& q) {
           return skip.active() ? first_unskipped(q, skip) != kInvalid : tree_.do_intersect(q);
@@ -240,7 +233,7 @@ private:
   Hit intersect_one(const Ray& ray) const {
     const std::optional<Query> query = make_query(ray);
     if (!query || tree_.empty()) return Hit{};
-    const SkipRule skip(mesh_.triangles, ray);
+    const SkipRule skip(mesh_, ray);
     if (const Point3* point = std::get_if<Point3>(&*query)) {
       // A one-point window: every qualifying t names this point, and the closest is tnear.
       const std::uint32_t id = first_unskipped(*point, skip);

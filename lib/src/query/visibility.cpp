@@ -81,11 +81,11 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
             continue;
           }
           // Traced from both ends as line_of_sight does, so the ε window holds at v for a viewpoint
-          // at any distance; v's own triangles are also skipped outright, which keeps them from
-          // blocking even with --epsilon 0. The skip is exact, not a loss: each of them lies in a
-          // plane through v, which the line c→v meets only at v (or contains, when the ray grazes
-          // it edge-on and no watertight test reports a hit). Triangles of another vertex at v's
-          // position (an unwelded seam) are not skipped; the window at v, a ray origin, handles them.
+          // at any distance; the triangles with a corner at v's position (v's own and those of
+          // unwelded copies of v) are also skipped outright, which keeps them from blocking even
+          // with --epsilon 0. The skip is exact, not a loss: each of them lies in a plane through
+          // v, which the line c→v meets only at v (or contains, when the ray grazes it edge-on
+          // and no watertight test reports a hit).
           r->from_start.skip_vertex = v;
           r->from_end.skip_vertex = v;
           start_rays[n] = r->from_start;
