@@ -215,6 +215,50 @@ TEST_P(EveryTracer, SkipRuleGoesByPositionSoUnweldedSeamsAndCoincidentLayersAreS
   EXPECT_EQ(count_hits(*tracer, up), up.size());
 }
 
+TEST_P(EveryTracer, SliversFarFromTheOriginGiveTAsAccurateAsTheVerticesAllow) {
+  // Long thin triangles (wall strips of interior scenes) hit near the ray's origin at an
+  // oblique angle: in float, the watertight test's edge functions lose their digits to
+  // cancellation and t was seen 1e-3 off. The error, measured across the plane, must stay
+  // within a few roundings of the vertices' distance from the origin (as `check` measures).
+  std::uint64_t seed = 11;
+  std::vector<Vec3f> p;
+  std::vector<Triangle> t;
+  std::vector<Ray> rays;
+  std::vector<double> exact;
+  for (int k = 0; k < 200; ++k) {
+    const Vec3f o = 3.0f * test::random_direction(seed);
+    const Vec3f axis = test::random_direction(seed), side0 = test::random_direction(seed);
+    const Vec3f side = normalize(cross(axis, side0));
+    const Vec3f hit = o + 0.05f * test::random_direction(seed);  // the point the ray aims at
+    const float width = 1e-3f;
+    const auto base = std::uint32_t(p.size());
+    p.push_back(hit - 2.5f * axis);
+    p.push_back(hit + 2.5f * axis + width * side);
+    p.push_back(hit + 2.5f * axis - width * side);
+    t.push_back({base, base + 1, base + 2});
+    Ray r = ray(o, hit - o);
+    // Exact t of the ray with the triangle's plane, in double from the float inputs.
+    const Vec3d a = to_double(p[base]), b = to_double(p[base + 1]), c = to_double(p[base + 2]);
+    const Vec3d od = to_double(o), d = to_double(r.dir);
+    const Vec3d n = cross(b - a, c - a);
+    exact.push_back(dot(n, a - od) / dot(n, d));
+    rays.push_back(r);
+  }
+  // One triangle per mesh: the others would block.
+  for (std::size_t k = 0; k < rays.size(); ++k) {
+    const Mesh mesh = test::make_mesh({p[3 * k], p[3 * k + 1], p[3 * k + 2]}, {{0, 1, 2}});
+    const auto tracer = test::make_tracer(GetParam(), mesh);
+    const Hit h = tracer->intersect(rays[k]);
+    ASSERT_TRUE(h.hit()) << k;
+    const Vec3d a = to_double(mesh.positions[0]), b = to_double(mesh.positions[1]), c = to_double(mesh.positions[2]);
+    const Vec3d o = to_double(rays[k].origin), d = to_double(rays[k].dir);
+    const Vec3d n = cross(b - a, c - a);
+    const double across = std::fabs((double(h.t) - exact[k]) * dot(n, d)) / length(n);
+    const double M = std::max({length(a - o), length(b - o), length(c - o)});
+    EXPECT_LE(across, 8.0 * 0x1p-24 * M) << k << " t " << h.t << " exact " << exact[k];
+  }
+}
+
 TEST_P(EveryTracer, ClosedTorusIsWatertightFromOutsideAndInside) {
   const float R = 1.0f;
   const Mesh mesh = scenes::torus(R, 0.3f, 96, 48);

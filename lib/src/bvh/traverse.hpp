@@ -104,16 +104,18 @@ inline unsigned skipped_lanes(const TraversalRay<Isa>& r, const Tri4& tri, unsig
 }
 
 /// The watertight test (geometry/triangle_watertight.hpp) on the four lanes of a block, with the
-/// same float operations in the same order. Returns the mask of lanes hit with t in
-/// [tnear, tfar] and not excluded by the ray's skip rule; t, u, v per lane. Lanes with an edge
-/// function exactly zero go through the scalar double fallback — after the skip rule, because
-/// a ray leaving a vertex meets every triangle around it with two edge functions exactly zero.
+/// same operations in the same order: the sign test in float on all four lanes at once, then t
+/// and the barycentrics in double for the lanes inside (rarely more than one). Returns the mask
+/// of lanes hit with t in [tnear, tfar] and not excluded by the ray's skip rule; t, u, v per
+/// lane. Lanes with an edge function exactly zero go through the double fallback — after the
+/// skip rule, because a ray leaving a vertex meets every triangle around it with two edge
+/// functions exactly zero.
 template <class Isa>
-inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float tfar, float* t_out,
+[[gnu::always_inline]] inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float tfar, float* t_out,
                               float* u_out, float* v_out) {
   using VF = simd::VFloat4<Isa>;
   const geometry::WatertightRay& w = r.w;
-  const VF o_x = r.wo_x, o_y = r.wo_y, o_z = r.wo_z, sx = r.sx, sy = r.sy, sz = r.sz;
+  const VF o_x = r.wo_x, o_y = r.wo_y, o_z = r.wo_z, sx = r.sx, sy = r.sy;
   const VF Akz = VF::load(tri.a[w.kz]) - o_z, Bkz = VF::load(tri.b[w.kz]) - o_z,
            Ckz = VF::load(tri.c[w.kz]) - o_z;
   const VF Ax = (VF::load(tri.a[w.kx]) - o_x) - sx * Akz, Ay = (VF::load(tri.a[w.ky]) - o_y) - sy * Akz;
@@ -126,30 +128,25 @@ inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float
   const unsigned nonneg = cmp_ge(U, zero) & cmp_ge(V, zero) & cmp_ge(W, zero);
   const unsigned nonpos = cmp_le(U, zero) & cmp_le(V, zero) & cmp_le(W, zero);
   unsigned zero_edge = (cmp_eq(U, zero) | cmp_eq(V, zero) | cmp_eq(W, zero)) & 0xFu;
-  unsigned mask = (nonneg | nonpos) & ~zero_edge & 0xFu;
+  unsigned inside = (nonneg | nonpos) & ~zero_edge & 0xFu;
+  if (r.has_skip) {
+    if (inside) inside &= ~skipped_lanes(r, tri, inside);
+    if (zero_edge) zero_edge &= ~skipped_lanes(r, tri, zero_edge);
+  }
+  unsigned candidates = inside | zero_edge;
+  if (!candidates) return 0;
+  const VF sz = r.sz;
   const VF Az = sz * Akz, Bz = sz * Bkz, Cz = sz * Ckz;
   unsigned hits = 0;
-  if (mask) {
-    const VF det = U + V + W;
-    mask &= ~cmp_eq(det, zero);
-    const VF T = U * Az + V * Bz + W * Cz;
-    const VF inv_det = VF::broadcast(1.0f) / det;
-    const VF t = T * inv_det;
-    mask &= cmp_ge(t, r.tnear) & cmp_le(t, VF::broadcast(tfar));
-    if (mask && r.has_skip) mask &= ~skipped_lanes(r, tri, mask);
-    if (mask) {
-      t.store(t_out);
-      (V * inv_det).store(u_out);
-      (W * inv_det).store(v_out);
-    }
-    hits = mask;
-  }
-  if (zero_edge && r.has_skip) zero_edge &= ~skipped_lanes(r, tri, zero_edge);
-  for (unsigned z = zero_edge; z; z &= z - 1) {
-    const int i = std::countr_zero(z);
+  for (; candidates; candidates &= candidates - 1) {
+    const int i = std::countr_zero(candidates);
+    const float ax = Ax[i], ay = Ay[i], bx = Bx[i], by = By[i], cx = Cx[i], cy = Cy[i];
+    const float az = Az[i], bz = Bz[i], cz = Cz[i];
     geometry::TriangleHit h;
-    if (geometry::watertight_double_fallback(Ax[i], Ay[i], Bx[i], By[i], Cx[i], Cy[i], Az[i], Bz[i],
-                                             Cz[i], w.tnear, tfar, h)) {
+    const bool hit = (inside >> i) & 1u
+                         ? geometry::watertight_hit_double(ax, ay, bx, by, cx, cy, az, bz, cz, w.tnear, tfar, h)
+                         : geometry::watertight_double_fallback(ax, ay, bx, by, cx, cy, az, bz, cz, w.tnear, tfar, h);
+    if (hit) {
       t_out[i] = h.t;
       u_out[i] = h.u;
       v_out[i] = h.v;

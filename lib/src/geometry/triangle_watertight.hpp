@@ -57,10 +57,32 @@ inline double edge_function_double(float px, float py, float qx, float qy) {
   return double(qx) * double(py) - double(qy) * double(px);
 }
 
+/// t and the barycentrics of a hit, in double from the sheared float coordinates, once the
+/// sign test has said the ray passes inside. In float, the edge functions of a sliver (two
+/// long edges and a short one) far from the origin lose most of their digits to
+/// cancellation, and t = T/det with them: 1e-3 relative error was seen on an interior scene's
+/// wall strips. In double the edge functions are correct to the last bit of the sheared
+/// coordinates, so t is as accurate as the vertices' own rounding allows. The window is
+/// checked on the t that is reported (rounded to float), so a hit at exactly the best t so
+/// far is still accepted and ties are decided by id.
+inline bool watertight_hit_double(float Ax, float Ay, float Bx, float By, float Cx, float Cy,
+                                  float Az, float Bz, float Cz, float tnear, float tfar,
+                                  TriangleHit& hit) {
+  const double U = edge_function_double(Bx, By, Cx, Cy);
+  const double V = edge_function_double(Cx, Cy, Ax, Ay);
+  const double W = edge_function_double(Ax, Ay, Bx, By);
+  const double det = U + V + W;
+  if (det == 0.0) return false;
+  const double T = U * Az + V * Bz + W * Cz;
+  const float t = float(T / det);
+  if (!(t >= tnear && t <= tfar)) return false;
+  hit = {t, float(V / det), float(W / det)};
+  return true;
+}
+
 /// The fallback of the watertight test for a triangle with an edge function that is exactly
-/// zero in float: every edge function recomputed in double from the same sheared float
-/// coordinates (exact sign: products of two floats are exact in double), then t and the
-/// barycentrics in double. Shared by the scalar test and by the lanes of the 4-wide test.
+/// zero in float: the sign test itself redone in double (exact signs), then as above.
+/// Shared by the scalar test and by the lanes of the 4-wide test.
 inline bool watertight_double_fallback(float Ax, float Ay, float Bx, float By, float Cx, float Cy,
                                        float Az, float Bz, float Cz, float tnear, float tfar,
                                        TriangleHit& hit) {
@@ -68,20 +90,13 @@ inline bool watertight_double_fallback(float Ax, float Ay, float Bx, float By, f
   const double V = edge_function_double(Cx, Cy, Ax, Ay);
   const double W = edge_function_double(Ax, Ay, Bx, By);
   if ((U < 0 || V < 0 || W < 0) && (U > 0 || V > 0 || W > 0)) return false;
-  const double det = U + V + W;
-  if (det == 0.0) return false;
-  const double T = U * Az + V * Bz + W * Cz;
-  // Compare the t that is reported (rounded to float), so a hit at exactly the best t so
-  // far is still accepted and ties are decided by id, as on the float path.
-  const float t = float(T / det);
-  if (!(t >= tnear && t <= tfar)) return false;
-  hit = {t, float(V / det), float(W / det)};
-  return true;
+  return watertight_hit_double(Ax, Ay, Bx, By, Cx, Cy, Az, Bz, Cz, tnear, tfar, hit);
 }
 
 /// Tests one triangle; returns true and fills `hit` when the ray hits it with t in [tnear, tfar].
-/// The 4-wide kernels perform exactly these float operations in this order, lane by lane,
-/// so both paths give the same bits.
+/// The 4-wide kernels perform exactly these operations in this order, lane by lane, so both
+/// paths give the same bits: the sign test in float (the part that must be watertight), the
+/// rest in double.
 inline bool intersect_watertight(const WatertightRay& r, Vec3f a, Vec3f b, Vec3f c,
                                  float tfar, TriangleHit& hit) {
   const Vec3f A = a - r.origin, B = b - r.origin, C = c - r.origin;
@@ -96,14 +111,7 @@ inline bool intersect_watertight(const WatertightRay& r, Vec3f a, Vec3f b, Vec3f
     return watertight_double_fallback(Ax, Ay, Bx, By, Cx, Cy, Az, Bz, Cz, r.tnear, tfar, hit);
   const bool inside = (U >= 0 && V >= 0 && W >= 0) || (U <= 0 && V <= 0 && W <= 0);
   if (!inside) return false;
-  const float det = U + V + W;
-  if (det == 0.0f) return false;
-  const float T = U * Az + V * Bz + W * Cz;
-  const float inv_det = 1.0f / det;
-  const float t = T * inv_det;
-  if (!(t >= r.tnear && t <= tfar)) return false;
-  hit = {t, V * inv_det, W * inv_det};
-  return true;
+  return watertight_hit_double(Ax, Ay, Bx, By, Cx, Cy, Az, Bz, Cz, r.tnear, tfar, hit);
 }
 
 }  // namespace quadvis::geometry
