@@ -22,3 +22,7 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/generate_scenes.cpp)
   add_executable(quadvis_generate_scenes generate_scenes.cpp)
   target_link_libraries(quadvis_generate_scenes PRIVATE quadvis::quadvis quadvis_warnings quadvis_opt)
 endif()
+
+# quadvis_subdivide: the scaling runs' meshes (README, "Scaling"), 4^K times a real scan.
+add_executable(quadvis_subdivide subdivide.cpp)
+target_link_libraries(quadvis_subdivide PRIVATE quadvis::quadvis CLI11::CLI11 fmt::fmt quadvis_warnings quadvis_opt)

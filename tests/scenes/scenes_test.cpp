@@ -405,5 +405,32 @@ TEST(Scenes, TransformScalesThenOffsetsPositionsOnly) {
   EXPECT_EQ(mesh.polygon_indices, original.polygon_indices);
 }
 
+TEST(Subdivide, FourTimesTheTrianglesOnTheSameClosedSurface) {
+  const Mesh coarse = torus(1.0f, 0.3f, 12, 8);
+  const Mesh fine = subdivide(coarse, 2);
+  ASSERT_EQ(fine.triangles.size(), 16 * coarse.triangles.size());
+  // Each level adds one vertex per edge: V' = V + E, with E = 3F/2 on a closed mesh.
+  EXPECT_EQ(fine.positions.size(), coarse.positions.size() + 3 * coarse.triangles.size() / 2 +
+                                       3 * 4 * coarse.triangles.size() / 2);
+  EXPECT_TRUE(fine.diagnostics.closed());
+  EXPECT_EQ(fine.diagnostics.components, coarse.diagnostics.components);
+  EXPECT_EQ(fine.diagnostics.non_manifold_vertices, 0u);
+  EXPECT_NEAR(surface_area(fine), surface_area(coarse), 1e-5 * surface_area(coarse));
+  // The original vertices keep their index and position; every new one is an edge midpoint,
+  // so it lies on the coarse surface.
+  for (std::size_t v = 0; v < coarse.positions.size(); ++v) EXPECT_EQ(fine.positions[v], coarse.positions[v]);
+  // Winding is kept: the four children of triangle t (triangles 4t..4t+3 after one level)
+  // face the way their parent does.
+  const Mesh once = subdivide(coarse, 1);
+  const auto normal = [](const Mesh& m, std::size_t t) {
+    const Triangle& v = m.triangles[t];
+    return cross(m.positions[v[1]] - m.positions[v[0]], m.positions[v[2]] - m.positions[v[0]]);
+  };
+  for (std::size_t t = 0; t < coarse.triangles.size(); ++t)
+    for (std::size_t k = 0; k < 4; ++k) EXPECT_GT(dot(normal(once, 4 * t + k), normal(coarse, t)), 0.0f) << t;
+  EXPECT_EQ(subdivide(coarse, 0).triangles, coarse.triangles);
+  EXPECT_THROW(subdivide(coarse, 15), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace quadvis::scenes

@@ -59,4 +59,12 @@ Mesh city_block(unsigned k, float size = 10.0f, unsigned n = 20);
 /// (a negative one would turn every surface inside out) and offset finite.
 void transform(Mesh& mesh, float scale, Vec3f offset = {});
 
+/// Midpoint subdivision, `levels` times: every triangle becomes four, the new vertex of an
+/// edge shared by its triangles (so a closed mesh stays closed and crack-free), positions
+/// unchanged otherwise — the surface and its area stay the same (each triangle is split in
+/// its own plane), only finer. Polygons are subdivided through their triangles; the result is
+/// all triangles, 4^levels times as many. Normals are dropped (recomputed downstream).
+/// For scaling runs: a real scanned surface at any size. Refuses results beyond 2^31 triangles.
+Mesh subdivide(const Mesh& mesh, unsigned levels);
+
 }  // namespace quadvis::scenes

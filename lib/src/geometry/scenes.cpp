@@ -297,6 +297,47 @@ Mesh city_block(unsigned k, float size, unsigned n) {
   return city.take();
 }
 
+Mesh subdivide(const Mesh& mesh, unsigned levels) {
+  require(levels <= 15 && (double(mesh.triangles.size()) * std::pow(4.0, levels) < 2147483648.0), "subdivide",
+          "the result would have 2^31 triangles or more");
+  std::vector<Vec3f> positions = mesh.positions;
+  std::vector<Triangle> triangles = mesh.triangles;
+  for (unsigned level = 0; level < levels; ++level) {
+    // Edges numbered by sorting (lower, higher) vertex pairs: deterministic, no hash table.
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> edges;  // key, slot = 3·triangle + side
+    edges.reserve(3 * triangles.size());
+    for (std::uint32_t t = 0; t < triangles.size(); ++t)
+      for (int k = 0; k < 3; ++k) {
+        const std::uint32_t a = triangles[t][k], b = triangles[t][(k + 1) % 3];
+        edges.push_back({(std::uint64_t(std::min(a, b)) << 32) | std::max(a, b), 3 * t + k});
+      }
+    std::sort(edges.begin(), edges.end());
+    std::vector<std::uint32_t> midpoint(edges.size());
+    for (std::size_t i = 0; i < edges.size();) {
+      const std::uint64_t key = edges[i].first;
+      const auto a = std::uint32_t(key >> 32), b = std::uint32_t(key);
+      const auto m = std::uint32_t(positions.size());
+      positions.push_back((positions[a] + positions[b]) * 0.5f);
+      for (; i < edges.size() && edges[i].first == key; ++i) midpoint[edges[i].second] = m;
+    }
+    std::vector<Triangle> finer;
+    finer.reserve(4 * triangles.size());
+    for (std::uint32_t t = 0; t < triangles.size(); ++t) {
+      const Triangle& v = triangles[t];
+      const std::uint32_t m0 = midpoint[3 * t], m1 = midpoint[3 * t + 1], m2 = midpoint[3 * t + 2];
+      finer.push_back({v[0], m0, m2});
+      finer.push_back({m0, v[1], m1});
+      finer.push_back({m2, m1, v[2]});
+      finer.push_back({m0, m1, m2});
+    }
+    triangles = std::move(finer);
+  }
+  Mesh out;
+  out.positions = std::move(positions);
+  for (const Triangle& t : triangles) out.add_polygon(t.data(), 3);
+  return diagnosed(std::move(out));
+}
+
 void transform(Mesh& mesh, float scale, Vec3f offset) {
   require(std::isfinite(scale) && scale > 0.0f, "transform", "scale must be positive (a negative one turns the mesh inside out)");
   require(is_finite(offset), "transform", "offset must be finite");
