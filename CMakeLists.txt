@@ -28,6 +28,36 @@ find_package(CGAL REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(PNG REQUIRED)  # `quadvis render` writes PNG through libpng (lib/src/io/png_writer.cpp)
+
+# ParaView, for the end-to-end test that opens our outputs in it (tests/paraview): pvbatch and
+# xvfb-run from Debian's paraview and xvfb packages, and python3-paraview unpacked beside
+# python3-vtk9 (they conflict as packages; see tools/install_deps.sh).
+option(QUADVIS_REQUIRE_PARAVIEW "Fail configuring when ParaView (pvbatch, xvfb-run, python3-paraview) is missing" OFF)
+set(QUADVIS_PARAVIEW_PYTHON_DIR /opt/quadvis/python3-paraview CACHE PATH
+    "Where tools/install_deps.sh unpacked python3-paraview")
+find_program(QUADVIS_PVBATCH pvbatch)
+find_program(QUADVIS_XVFB_RUN xvfb-run)
+set(QUADVIS_PARAVIEW_PYTHONPATH "")
+if(EXISTS ${QUADVIS_PARAVIEW_PYTHON_DIR}/usr/lib/python3/dist-packages/paraview/simple.py)
+  set(QUADVIS_PARAVIEW_PYTHONPATH ${QUADVIS_PARAVIEW_PYTHON_DIR}/usr/lib/python3/dist-packages)
+  set(_paraview_python_found TRUE)
+elseif(EXISTS /usr/lib/python3/dist-packages/paraview/simple.py)  # python3-paraview installed
+  set(_paraview_python_found TRUE)
+else()
+  set(_paraview_python_found FALSE)
+endif()
+if(QUADVIS_PVBATCH AND QUADVIS_XVFB_RUN AND _paraview_python_found)
+  set(QUADVIS_HAVE_PARAVIEW TRUE)
+  message(STATUS "ParaView test: ${QUADVIS_PVBATCH} under ${QUADVIS_XVFB_RUN}, modules from ${QUADVIS_PARAVIEW_PYTHON_DIR}")
+else()
+  set(QUADVIS_HAVE_PARAVIEW FALSE)
+  set(_paraview_note "ParaView test not registered: needs pvbatch (${QUADVIS_PVBATCH}), xvfb-run (${QUADVIS_XVFB_RUN}) and python3-paraview unpacked in QUADVIS_PARAVIEW_PYTHON_DIR=${QUADVIS_PARAVIEW_PYTHON_DIR} (tools/install_deps.sh does all three)")
+  if(QUADVIS_REQUIRE_PARAVIEW)
+    message(FATAL_ERROR "QUADVIS_REQUIRE_PARAVIEW: ${_paraview_note}")
+  endif()
+  message(STATUS "${_paraview_note}")
+endif()
 
 add_subdirectory(lib)
 add_subdirectory(tools)

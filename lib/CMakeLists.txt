@@ -1,6 +1,6 @@
 # The library, in three layers with their own dependencies:
 #   quadvis_core  geometry, simd, bvh, query — TBB only; no OpenMesh, CGAL or VTK header
-#   quadvis_io    OpenMesh import/export, VTK writer, CSV, atomic files
+#   quadvis_io    OpenMesh import/export, VTK writer, CSV, atomic files, PNG (libpng)
 #   quadvis_check CGAL AABB_tree tracer and disagreement classifier
 # quadvis::quadvis links all three (target quadvis_all; the binary is the target quadvis).
 file(GLOB QUADVIS_CORE_SOURCES CONFIGURE_DEPENDS
@@ -21,7 +21,7 @@ target_link_libraries(quadvis_core PUBLIC TBB::tbb PRIVATE $<BUILD_INTERFACE:qua
 add_library(quadvis_io STATIC ${QUADVIS_IO_SOURCES})
 target_include_directories(quadvis_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(quadvis_io PUBLIC quadvis_core
-  PRIVATE OpenMeshCore ${VTK_LIBRARIES} $<BUILD_INTERFACE:quadvis_warnings> $<BUILD_INTERFACE:quadvis_opt>)
+  PRIVATE OpenMeshCore ${VTK_LIBRARIES} PNG::PNG $<BUILD_INTERFACE:quadvis_warnings> $<BUILD_INTERFACE:quadvis_opt>)
 
 add_library(quadvis_check STATIC ${QUADVIS_CHECK_SOURCES})
 target_include_directories(quadvis_check PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
