@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <span>
 #include <string>
 #include <variant>
@@ -83,5 +84,37 @@ void check_output_folder(const std::filesystem::path& path);
 /// file at `path` is untouched until the rename. Throws InputError when the folder is missing.
 void write_atomically(const std::filesystem::path& path,
                       const std::function<void(const std::filesystem::path& tmp)>& write);
+
+/// Several outputs of one run replaced all together or not at all. While a group is alive,
+/// write_atomically on this thread writes its temporary file as usual but leaves the rename to
+/// commit(), which renames them in the order written; a group destroyed without commit() (a
+/// later write failed, the run threw) removes them, so every earlier output stays as it was.
+/// Groups nest (the innermost one collects).
+class OutputGroup {
+public:
+  OutputGroup();
+  ~OutputGroup();
+  OutputGroup(const OutputGroup&) = delete;
+  OutputGroup& operator=(const OutputGroup&) = delete;
+  /// Renames every file written in the group into place; throws RunError when a rename fails.
+  void commit();
+
+  struct Pending;  ///< one written temporary and its target (private to atomic_file.cpp)
+
+private:
+  friend void write_atomically(const std::filesystem::path&, const std::function<void(const std::filesystem::path&)>&);
+  OutputGroup* outer_;
+  std::vector<std::unique_ptr<Pending>> pending_;
+};
+
+/// Removes every temporary file write_atomically is writing at this moment, in any thread.
+/// Async-signal-safe (it reads preallocated memory and calls unlink(2) only), so a handler for
+/// SIGINT/SIGTERM can call it before the process dies: an interrupted run then leaves neither
+/// a partial output nor a temporary file (the quadvis CLI installs such a handler).
+/// Afterwards, the writes in progress fail at their rename; call it only on the way out.
+void remove_temporary_files() noexcept;
+
+/// How many temporary files write_atomically is writing right now (for tests).
+std::size_t temporary_files_being_written() noexcept;
 
 }  // namespace quadvis::io

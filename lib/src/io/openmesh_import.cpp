@@ -32,6 +32,7 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <exception>
 #include <iostream>
 #include <mutex>
 #include <optional>
@@ -135,7 +136,16 @@ bool read_with_openmesh(const std::filesystem::path& file, OpenMesh::IO::BaseImp
                         OpenMesh::IO::Options& options, std::string& complaint) {
   const std::lock_guard lock(openmesh_mutex());
   const CapturedOpenMeshOutput capture;
-  const bool ok = OpenMesh::IO::IOManager().read(file.string(), importer, options);
+  bool ok = false;
+  try {
+    ok = OpenMesh::IO::IOManager().read(file.string(), importer, options);
+  } catch (const std::exception& e) {
+    // The OM reader throws for a custom property of a type it does not know ("Type not
+    // supported: x", a fuzzing find: regressions/mesh_om/custom_property_of_unknown_type.om);
+    // whatever it throws is a file it cannot read, said with the file's name.
+    complaint = e.what();
+    return false;
+  }
   complaint = capture.last_line();
   return ok;
 }
@@ -312,6 +322,12 @@ Mesh read_mesh(const std::filesystem::path& path) {
       cross_check_counts(path, scan, rec);
   }
   positions = *format == Format::stl ? std::move(scan.positions) : std::move(rec.positions);
+  {
+    // From the arrays' sizes, not their 32-bit offsets (which a mesh this large would wrap).
+    const std::uint64_t faces = (scan.faces_from_scan ? scan.face_offsets.size() : rec.face_offsets.size()) - 1;
+    const std::uint64_t corners = scan.faces_from_scan ? scan.face_indices.size() : rec.face_indices.size();
+    check_mesh_size(path, positions.size(), corners > 2 * faces ? corners - 2 * faces : 0, corners);
+  }
   if (scan.faces_from_scan) {
     offsets = std::move(scan.face_offsets);
     indices = std::move(scan.face_indices);

@@ -132,6 +132,9 @@ inline void walk_om(const std::filesystem::path& file, const MappedFile& bytes, 
             have_halfedges = true;
             break;
           case Chunk::Type_Status: need_dims(1, "halfedge status"); need(2 * n.edges * 4); break;
+          // Per-halfedge texture coordinates: the reader asserts they are 2-D (a fuzzing find:
+          // regressions/mesh_om/halfedge_texcoord_chunk_of_1_dimension.om aborted the process).
+          case Chunk::Type_Texcoord: need_dims(2, "halfedge texture coordinates"); need(2 * n.edges * 8); break;
           default: skip_unknown(2 * n.edges);
         }
         break;

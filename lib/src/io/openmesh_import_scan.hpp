@@ -45,6 +45,28 @@ struct FileScan {
 
 /// OpenMesh's handles are int: more than this many vertices cannot be addressed.
 constexpr std::uint64_t kMaxVertices = 0x7fffffff;
+/// The quad-BVH's child references keep a leaf flag in their top bit (bvh/wide_node.hpp,
+/// kLeafBit) and the builder refuses 2^31 primitives or more; triangle ids are 32-bit with
+/// kInvalid reserved. So a mesh may have at most 2^31 - 1 triangles after triangulation.
+constexpr std::uint64_t kMaxTriangles = 0x7fffffff;
+/// Mesh::polygon_offsets are 32-bit: the polygons' corners together must fit.
+constexpr std::uint64_t kMaxCorners = 0xffffffff;
+
+/// Refuses a mesh larger than quadvis's index types hold, before anything is built from it:
+/// `corners` is the total of the polygons' vertex counts, `triangles` the count after
+/// fan-triangulation (corners - 2 per polygon).
+inline void check_mesh_size(const std::filesystem::path& file, std::uint64_t vertices, std::uint64_t triangles,
+                            std::uint64_t corners) {
+  if (vertices > kMaxVertices)
+    fail(file, "too many vertices (" + std::to_string(vertices) + "; quadvis reads at most " +
+                   std::to_string(kMaxVertices) + ")");
+  if (triangles > kMaxTriangles)
+    fail(file, "too many triangles for the quad-BVH (" + std::to_string(triangles) +
+                   " after triangulating the polygons; it holds at most " + std::to_string(kMaxTriangles) + ")");
+  if (corners > kMaxCorners)
+    fail(file, "too many polygon corners (" + std::to_string(corners) + "; at most " + std::to_string(kMaxCorners) +
+                   " in all)");
+}
 
 /// "1 vertex", "8 vertices", "2 faces".
 inline std::string plural(std::uint64_t n, std::string_view word) {
