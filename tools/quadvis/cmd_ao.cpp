@@ -32,10 +32,15 @@ namespace {
 
 namespace fs = std::filesystem;
 
-/// Above this the Hammersley coordinate (i + 0.5) / n, computed in float, no longer tells
-/// neighbouring samples apart (a float has a 24-bit significand); and one point's rays, held at
-/// once by each worker, already take some 0.7 GB per thread at this count.
-constexpr long long kMaxSamples = 1LL << 24;
+/// At most 2^20 directions per point, refused above with the reason (README, "Limits"):
+/// - memory: each worker holds one point's rays at once, 41 bytes a sample: 43 MB per thread at
+///   2^20, but 690 MB at the library's own bound of 2^24, which on a 64-core machine is 44 GB
+///   and an out-of-memory kill instead of an answer;
+/// - accuracy: the stratified estimate's error falls close to 1/N, so beyond 2^20 it is below
+///   1e-6, finer than anything the result can show, while the Hammersley coordinate
+///   (i + 1/2)/N, computed in float, loses its half step beyond 2^23;
+/// - time: 2^20 rays per vertex is already about 5 minutes per thousand vertices on one core.
+constexpr long long kMaxSamples = 1LL << 20;
 
 struct AoCliOptions {
   std::string mesh;
@@ -50,6 +55,7 @@ struct AoCliOptions {
   bool json = false;
   bool quiet = false;
   long long verify = 0;  ///< re-trace this many of the run's rays through CGAL
+  std::string bvh;       ///< --bvh: the tree from this .qbvh file instead of built
 };
 
 enum class OutputFormat { vtp, dcc_mesh, csv };
@@ -66,7 +72,8 @@ OutputFormat output_format(const std::string& output) {
 AoOptions ao_options(const AoCliOptions& opt) {
   if (opt.samples < 1) throw InputError("--samples must be at least 1, got " + std::to_string(opt.samples));
   if (opt.samples > kMaxSamples)
-    throw InputError("--samples must be at most " + std::to_string(kMaxSamples) + ", got " + std::to_string(opt.samples));
+    throw InputError("--samples must be at most " + std::to_string(kMaxSamples) + " per point, got " +
+                     std::to_string(opt.samples) + " (more adds no accuracy a float can show, and memory per thread)");
   if (!(opt.max_distance > 0)) throw InputError(fmt::format("--max-distance must be positive, got {}", opt.max_distance));
   // A positive double below float's range would become 0 in the float the tracer uses.
   if (float(opt.max_distance) == 0.0f) throw InputError(fmt::format("--max-distance {} is too small", opt.max_distance));
@@ -145,11 +152,14 @@ int run_ao(const AoCliOptions& opt) {
     throw InputError(opt.output + ": --bent-normals cannot be written to " + extension_of(opt.output) +
                      "; write .vtp or .csv");
   AoOptions ao = ao_options(opt);
-  const fs::path output(opt.output), mesh_path(opt.mesh);
-  io::check_output_paths({&output, 1}, {&mesh_path, 1});  // what write_atomically refuses at the end, now
+  check_verify_count(opt.verify);
+  const fs::path output(opt.output);
+  std::vector<fs::path> inputs{opt.mesh};
+  if (!opt.bvh.empty()) inputs.push_back(opt.bvh);
+  io::check_output_paths({&output, 1}, inputs);  // what write_atomically refuses at the end, now
 
   const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
-  const Scene scene = load_scene(opt.mesh);
+  const Scene scene = load_scene(opt.mesh, opt.bvh);
   if (!ao.per_face && ao.normals == NormalSource::file && scene.mesh.normals.empty())
     throw InputError(opt.mesh + ": has no vertex normals for --normals file (use --normals area or angle)");
 
@@ -208,12 +218,13 @@ int run_ao(const AoCliOptions& opt) {
         {"mean_ao", mean_ao},
     };
     nlohmann::json out = j;
+    add_bvh_json(out, scene);
     if (verified) out["verify"] = verify_json(*verified);
     fmt::print("{}\n", out.dump(2));
   } else if (!opt.quiet) {
-    fmt::print("{}: {} {} x {} samples = {} rays in {:.3f} s ({:.2f} Mrays/s, {} threads; tree built in {:.3f} s)\n",
-               opt.mesh, result.ao.size(), ao.per_face ? "faces" : "vertices", ao.samples, result.rays, trace_seconds,
-               mrays, limit.threads(), scene.build_seconds);
+    fmt::print("{}: {} {} x {} samples = {} rays in {:.3f} s ({:.2f} Mrays/s, {} threads; {})\n", opt.mesh,
+               result.ao.size(), ao.per_face ? "faces" : "vertices", ao.samples, result.rays, trace_seconds, mrays,
+               limit.threads(), tree_text(scene));
     fmt::print("mean AO {:.4f}, written to {}\n", mean_ao, opt.output);
     if (verified) fmt::print("{}\n", verify_text(*verified));
   }
@@ -228,10 +239,13 @@ void add_ao(CLI::App& app, Runner& run) {
   cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om)")->required();
   cmd->add_option("-o,--output", opt->output, "output: .vtp (ParaView), .ply .obj .off (AO as grey vertex colour), .csv")
       ->required();
-  cmd->add_option("--samples", opt->samples, "cosine-weighted directions per point")->capture_default_str();
+  cmd->add_option("--samples", opt->samples, "cosine-weighted directions per point (at most 1048576)")
+      ->capture_default_str()
+      ->check(whole_number());
   cmd->add_option("--max-distance", opt->max_distance, "rays travelling this far unblocked see the sky (default: unlimited)");
   cmd->add_option("--seed", opt->seed, "seed of the per-point rotation of the sample set")->capture_default_str();
   add_threads_option(*cmd, opt->threads);
+  add_bvh_option(*cmd, opt->bvh);
   cmd->add_flag("--bent-normals", opt->bent_normals, "also the mean unoccluded direction (BentNormal)");
   cmd->add_flag("--per-face", opt->per_face, "one value per face, from its centroid, written as cell data");
   cmd->add_option("--normals", opt->normals, "vertex normals: file, area or angle (default: file's, else area)")
@@ -239,7 +253,7 @@ void add_ao(CLI::App& app, Runner& run) {
   cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
   cmd->add_flag("--quiet", opt->quiet, "no progress bar, no summary");
   cmd->add_option("--verify", opt->verify, "re-trace K random rays of the run through CGAL; exit 1 on a genuine disagreement")
-      ->check(CLI::NonNegativeNumber);
+      ->check(whole_number(0));
   cmd->callback([opt, &run] { run = [opt] { return run_ao(*opt); }; });
 }
 

@@ -1,8 +1,12 @@
-// quadvis info MESH [--json]: counts, import diagnostics, bounds, area, and both trees' shape.
+// quadvis info MESH [--bvh FILE.qbvh] [--json]: counts, import diagnostics, bounds, area, and both
+// trees' shape (the quad-BVH loaded from FILE.qbvh, when given, instead of built).
+// quadvis info FILE.qbvh [--json]: what a saved BVH holds, once verified (bvh_file.hpp).
 #include "command.hpp"
 #include "common.hpp"
 
 #include <quadvis/bvh.hpp>
+#include <quadvis/bvh_file.hpp>
+#include <quadvis/error.hpp>
 #include <quadvis/io.hpp>
 
 #include <fmt/core.h>
@@ -16,12 +20,14 @@ namespace {
 
 struct InfoOptions {
   std::string mesh;
+  std::string bvh;  ///< --bvh: the quad-BVH from this .qbvh file
   bool json = false;
   int threads = 0;
 };
 
 nlohmann::json stats_json(const BvhStats& s) {
   return {{"build_ms", s.build_ms},
+          {"load_ms", s.load_ms},
           {"triangles", s.triangles},
           {"inner_nodes", s.inner_nodes},
           {"leaves", s.leaves},
@@ -34,12 +40,53 @@ nlohmann::json stats_json(const BvhStats& s) {
           {"bytes_per_triangle", s.bytes_per_triangle()}};
 }
 
+/// `info FILE.qbvh`: the file's header and its tree's shape, without the mesh.
+int run_info_qbvh(const InfoOptions& opt) {
+  const QbvhFileInfo f = read_qbvh_info(opt.mesh);
+  const BvhStats& s = f.stats;
+  const std::string fingerprint = fmt::format("{:016x}", f.mesh_fingerprint);
+  if (opt.json) {
+    const nlohmann::json j{{"file", opt.mesh},
+                           {"format_version", f.version},
+                           {"file_bytes", f.file_bytes},
+                           {"mapped", f.mapped},
+                           {"options", {{"max_leaf_size", f.options.max_leaf_size}, {"bins", f.options.bins}}},
+                           {"mesh", {{"triangles", f.mesh_triangles}, {"vertices", f.mesh_vertices}, {"fingerprint", fingerprint}}},
+                           {"nodes", f.nodes},
+                           {"blocks", f.blocks},
+                           {"qbvh", stats_json(s)}};
+    fmt::print("{}\n", j.dump(2));
+    return 0;
+  }
+  fmt::print("{}: quad-BVH, .qbvh format version {}, {} bytes, verified in {:.1f} ms{}\n", opt.mesh, f.version,
+             f.file_bytes, s.load_ms, f.mapped ? " (memory-mapped)" : "");
+  fmt::print("  built for a mesh of  {} triangles, {} vertices (fingerprint {})\n", f.mesh_triangles, f.mesh_vertices,
+             fingerprint);
+  fmt::print("  builder options      max leaf size {}, {} SAH bins\n", f.options.max_leaf_size, f.options.bins);
+  fmt::print("  triangles in tree    {}  (zero-area ones are left out)\n", s.triangles);
+  fmt::print("  inner nodes          {}\n", s.inner_nodes);
+  fmt::print("  leaves               {}\n", s.leaves);
+  fmt::print("  max leaf depth       {}\n", s.max_leaf_depth);
+  fmt::print("  mean leaf depth      {:.2f}\n", s.mean_leaf_depth);
+  fmt::print("  triangles per leaf   {:.2f}\n", s.mean_leaf_size);
+  fmt::print("  SAH cost             {:.2f}\n", s.sah_cost);
+  fmt::print("  node bytes           {}\n", s.node_bytes);
+  fmt::print("  triangle bytes       {}\n", s.triangle_bytes);
+  fmt::print("  bytes per triangle   {:.1f}  (nodes and triangle blocks; the file adds a {}-byte header)\n",
+             s.bytes_per_triangle(), f.file_bytes - s.node_bytes - s.triangle_bytes);
+  return 0;
+}
+
 int run_info(const InfoOptions& opt) {
   const ThreadLimit limit(opt.threads);
+  if (extension_of(opt.mesh) == ".qbvh") {
+    if (!opt.bvh.empty()) throw InputError("--bvh is for a mesh; " + opt.mesh + " is a saved BVH itself");
+    return run_info_qbvh(opt);
+  }
   const Mesh mesh = io::read_mesh(opt.mesh);
   const MeshDiagnostics& d = mesh.diagnostics;
   const Aabb box = bounds(mesh);
-  const auto qbvh = Qbvh::build(mesh);
+  const auto qbvh = opt.bvh.empty() ? Qbvh::build(mesh) : load_qbvh(mesh, opt.bvh);
   const auto bvh2 = Bvh2::build(mesh);
 
   if (opt.json) {
@@ -64,6 +111,7 @@ int run_info(const InfoOptions& opt) {
           {"closed", d.closed()},
           {"components", d.components}}},
         {"bvh", {{"qbvh", stats_json(qbvh->stats())}, {"bvh2", stats_json(bvh2->stats())}}},
+        {"bvh_file", opt.bvh.empty() ? nlohmann::json(nullptr) : nlohmann::json(opt.bvh)},
         {"kernels", isa_name(qbvh->isa())}};
     fmt::print("{}\n", j.dump(2));
     return 0;
@@ -92,7 +140,12 @@ int run_info(const InfoOptions& opt) {
   auto row = [](const char* name, const std::string& a, const std::string& c) {
     fmt::print("  {:<22}{:>14}{:>14}\n", name, a, c);
   };
-  row("build ms", fmt::format("{:.1f}", q.build_ms), fmt::format("{:.1f}", b.build_ms));
+  if (opt.bvh.empty()) {
+    row("build ms", fmt::format("{:.1f}", q.build_ms), fmt::format("{:.1f}", b.build_ms));
+  } else {
+    row("build ms", "(loaded)", fmt::format("{:.1f}", b.build_ms));
+    row("load ms", fmt::format("{:.1f}", q.load_ms), "");
+  }
   row("inner nodes", fmt::format("{}", q.inner_nodes), fmt::format("{}", b.inner_nodes));
   row("leaves", fmt::format("{}", q.leaves), fmt::format("{}", b.leaves));
   row("max leaf depth", fmt::format("{}", q.max_leaf_depth), fmt::format("{}", b.max_leaf_depth));
@@ -102,6 +155,7 @@ int run_info(const InfoOptions& opt) {
   row("node bytes", fmt::format("{}", q.node_bytes), fmt::format("{}", b.node_bytes));
   row("triangle bytes", fmt::format("{}", q.triangle_bytes), fmt::format("{}", b.triangle_bytes));
   row("bytes per triangle", fmt::format("{:.1f}", q.bytes_per_triangle()), fmt::format("{:.1f}", b.bytes_per_triangle()));
+  if (!opt.bvh.empty()) fmt::print("  (qbvh loaded from {})\n", opt.bvh);
   return 0;
 }
 
@@ -109,8 +163,11 @@ int run_info(const InfoOptions& opt) {
 
 void add_info(CLI::App& app, Runner& run) {
   auto opt = std::make_shared<InfoOptions>();
-  CLI::App* cmd = app.add_subcommand("info", "counts, bounds, import diagnostics and BVH statistics of a mesh");
-  cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om)")->required();
+  CLI::App* cmd = app.add_subcommand("info", "counts, bounds, import diagnostics and BVH statistics of a mesh "
+                                              "(or what a saved .qbvh holds)");
+  cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om), or a .qbvh file from `quadvis build`")
+      ->required();
+  cmd->add_option("--bvh", opt->bvh, "load the quad-BVH from this .qbvh file (quadvis build) instead of building it");
   cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
   add_threads_option(*cmd, opt->threads);
   cmd->callback([opt, &run] { run = [opt] { return run_info(*opt); }; });

@@ -57,6 +57,7 @@ struct LosCliOptions {
   bool json = false;
   bool quiet = false;
   long long verify = 0;  ///< re-trace the rays of this many random segments through CGAL
+  std::string bvh;       ///< --bvh: the tree from this .qbvh file instead of built
 };
 
 /// A point table read from CSV: positions with their ids and lines.
@@ -68,8 +69,10 @@ struct Points {
 Points read_points(const std::string& path) {
   Points p{io::read_csv(path, 3), {}};
   p.positions.reserve(p.table.rows());
-  for (std::size_t r = 0; r < p.table.rows(); ++r)
+  for (std::size_t r = 0; r < p.table.rows(); ++r) {
     p.positions.push_back({float(p.table.at(r, 0)), float(p.table.at(r, 1)), float(p.table.at(r, 2))});
+    check_point_coordinates(path, p.table.lines[r], p.positions.back());
+  }
   return p;
 }
 
@@ -229,10 +232,12 @@ void report(const LosCliOptions& opt, const Scene& scene, const ThreadLimit& lim
                      {"seconds", s.seconds},
                      {"mrays_per_second", mrays}};
     j.update(extra);
+    add_bvh_json(j, scene);
     fmt::print("{}\n", j.dump(2));
   } else if (!opt.quiet) {
-    fmt::print("{}: {} segments, {} visible ({:.2f}%), {} rays traced in {:.3f} s ({:.2f} Mrays/s, {} threads)\n",
-               opt.mesh, s.segments, s.visible, 100.0 * fraction, s.rays, s.seconds, mrays, limit.threads());
+    fmt::print("{}: {} segments, {} visible ({:.2f}%), {} rays traced in {:.3f} s ({:.2f} Mrays/s, {} threads; {})\n",
+               opt.mesh, s.segments, s.visible, 100.0 * fraction, s.rays, s.seconds, mrays, limit.threads(),
+               tree_text(scene));
     fmt::print("written to {}\n", opt.output);
   }
 }
@@ -241,7 +246,9 @@ int run_pairs(const LosCliOptions& opt) {
   const std::string ext = output_extension(opt);
   std::vector<fs::path> outputs{opt.output};
   if (ext == ".vtp") outputs.push_back(io::sibling_path(opt.output, "hits"));
-  io::check_output_paths(outputs, std::vector<fs::path>{opt.mesh, opt.pairs});
+  std::vector<fs::path> inputs{opt.mesh, opt.pairs};
+  if (!opt.bvh.empty()) inputs.push_back(opt.bvh);
+  io::check_output_paths(outputs, inputs);
   if (opt.epsilon) check_epsilon(*opt.epsilon);
 
   const io::CsvTable table = io::read_csv(opt.pairs, 6);
@@ -252,10 +259,12 @@ int run_pairs(const LosCliOptions& opt) {
     if (!segment_is_traceable(segments[r]))
       throw InputError(fmt::format("{}:{}: segment too long for 32-bit floats (its length overflows)", opt.pairs,
                                    table.lines[r]));
+    check_point_coordinates(opt.pairs, table.lines[r], segments[r].from);
+    check_point_coordinates(opt.pairs, table.lines[r], segments[r].to);
   }
 
   const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
-  const Scene scene = load_scene(opt.mesh);
+  const Scene scene = load_scene(opt.mesh, opt.bvh);
   LosOptions los;
   los.epsilon = opt.epsilon;
   Progress progress("los", opt.quiet);
@@ -274,8 +283,10 @@ int run_pairs(const LosCliOptions& opt) {
     if (!opt.json && !opt.quiet) fmt::print("{}\n", verify_text(v));
   }
 
+  io::OutputGroup written_together;  // OUT.vtp and OUT_hits.vtp replace the old ones together or not at all
   if (ext == ".csv") write_pairs_csv(opt.output, table, scene.mesh, result);
   else write_pairs_vtp(opt.output, opt, segments, scene.mesh, result);
+  written_together.commit();
   report(opt, scene, limit, result.epsilon, summary, extra);
   return 0;
 }
@@ -288,7 +299,9 @@ int run_all_pairs(const LosCliOptions& opt) {
       throw InputError(opt.matrix + ": --matrix writes CSV; give it a .csv name");
     outputs.push_back(opt.matrix);
   }
-  io::check_output_paths(outputs, std::vector<fs::path>{opt.mesh, opt.from, opt.to});
+  std::vector<fs::path> inputs{opt.mesh, opt.from, opt.to};
+  if (!opt.bvh.empty()) inputs.push_back(opt.bvh);
+  io::check_output_paths(outputs, inputs);
   if (opt.epsilon) check_epsilon(*opt.epsilon);
 
   const Points observers = read_points(opt.from);
@@ -296,13 +309,14 @@ int run_all_pairs(const LosCliOptions& opt) {
   check_traceable(observers, targets, opt);
 
   const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
-  const Scene scene = load_scene(opt.mesh);
+  const Scene scene = load_scene(opt.mesh, opt.bvh);
   LosOptions los;
   los.epsilon = opt.epsilon;
   Progress progress("los", opt.quiet);
   if (progress.enabled()) los.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
   const auto start = std::chrono::steady_clock::now();
   AllPairsResult result;
+  io::OutputGroup written_together;  // the matrix and OUT replace the old ones together or not at all
   if (opt.matrix.empty()) {
     result = all_pairs_line_of_sight(*scene.bvh, scene.mesh, observers.positions, targets.positions, los);
   } else {
@@ -338,6 +352,7 @@ int run_all_pairs(const LosCliOptions& opt) {
 
   if (ext == ".csv") write_counts_csv(opt.output, observers, targets, result);
   else write_counts_vtp(opt.output, opt, observers, targets, result);
+  written_together.commit();
   nlohmann::json extra{{"observers", observers.positions.size()}, {"targets", targets.positions.size()}};
   if (!opt.matrix.empty()) extra["matrix"] = opt.matrix;
   if (verified) extra["verify"] = verify_json(*verified);
@@ -346,6 +361,7 @@ int run_all_pairs(const LosCliOptions& opt) {
 }
 
 int run_los(const LosCliOptions& opt) {
+  check_verify_count(opt.verify);
   if (!opt.pairs.empty()) return run_pairs(opt);
   if (!opt.from.empty() && !opt.to.empty()) return run_all_pairs(opt);
   throw InputError("los needs --pairs P.csv, or --from A.csv and --to B.csv");
@@ -369,10 +385,11 @@ void add_los(CLI::App& app, Runner& run) {
   cmd->add_option("-o,--output", opt->output, "output: .csv or .vtp (ParaView; with --pairs the hit points go to OUT_hits.vtp beside it)")->required();
   cmd->add_option("--epsilon", opt->epsilon, "ignore hits this close to either end (default: 1e-6 x bounding-box diagonal)");
   add_threads_option(*cmd, opt->threads);
+  add_bvh_option(*cmd, opt->bvh);
   cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
   cmd->add_flag("--quiet", opt->quiet, "no progress bar, no summary");
   cmd->add_option("--verify", opt->verify, "re-trace K random segments through CGAL; exit 1 on a genuine disagreement")
-      ->check(CLI::NonNegativeNumber);
+      ->check(whole_number(0));
   cmd->callback([opt, &run] { run = [opt] { return run_los(*opt); }; });
 }
 

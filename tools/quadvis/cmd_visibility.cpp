@@ -50,6 +50,7 @@ struct VisibilityCliOptions {
   bool json = false;
   bool quiet = false;
   long long verify = 0;  ///< re-trace this many random (viewpoint, vertex) pairs through CGAL
+  std::string bvh;       ///< --bvh: the tree from this .qbvh file instead of built
 };
 
 std::vector<float> flatten(const std::vector<Vec3f>& v) {
@@ -100,6 +101,7 @@ void append_hex(std::string& out, std::span<const std::uint64_t> words, std::siz
 }
 
 int run_visibility(const VisibilityCliOptions& opt) {
+  check_verify_count(opt.verify);
   if (extension_of(opt.output) != ".vtp")
     throw InputError(opt.output + ": visibility writes the mesh with its arrays as VTK; give -o a .vtp name");
   const fs::path viewpoints_out = io::sibling_path(opt.output, "viewpoints");
@@ -108,16 +110,20 @@ int run_visibility(const VisibilityCliOptions& opt) {
     if (extension_of(opt.mask) != ".csv") throw InputError(opt.mask + ": --mask writes CSV; give it a .csv name");
     outputs.push_back(opt.mask);
   }
-  io::check_output_paths(outputs, std::vector<fs::path>{opt.mesh, opt.viewpoints});
+  std::vector<fs::path> inputs{opt.mesh, opt.viewpoints};
+  if (!opt.bvh.empty()) inputs.push_back(opt.bvh);
+  io::check_output_paths(outputs, inputs);
   if (opt.epsilon) check_epsilon(*opt.epsilon);
 
   const io::CsvTable table = io::read_csv(opt.viewpoints, 3);
   std::vector<Vec3f> viewpoints(table.rows());
-  for (std::size_t r = 0; r < table.rows(); ++r)
+  for (std::size_t r = 0; r < table.rows(); ++r) {
     viewpoints[r] = {float(table.at(r, 0)), float(table.at(r, 1)), float(table.at(r, 2))};
+    check_point_coordinates(opt.viewpoints, table.lines[r], viewpoints[r]);
+  }
 
   const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
-  const Scene scene = load_scene(opt.mesh);
+  const Scene scene = load_scene(opt.mesh, opt.bvh);
   Aabb box = bounds(scene.mesh);
   for (const Vec3f& v : viewpoints) box.extend(v);
   if (!is_finite(box.extent()))
@@ -130,6 +136,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
   if (progress.enabled()) vis.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
   const auto start = std::chrono::steady_clock::now();
   VisibilityResult result;
+  io::OutputGroup written_together;  // the mask, OUT.vtp and OUT_viewpoints.vtp replace the old ones together or not at all
   if (opt.mask.empty()) {
     result = visibility(*scene.bvh, scene.mesh, viewpoints, vis);
   } else {
@@ -166,6 +173,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
 
   write_mesh_vtp(opt.output, opt, scene.mesh, viewpoints.size(), result);
   write_viewpoints_vtp(viewpoints_out, opt, viewpoints, result);
+  written_together.commit();
 
   const double fraction = result.pairs ? double(result.seen) / double(result.pairs) : 0.0;
   const double mrays = seconds > 0 ? double(result.rays) / seconds * 1e-6 : 0.0;
@@ -188,13 +196,14 @@ int run_visibility(const VisibilityCliOptions& opt) {
                      {"seconds", seconds},
                      {"mrays_per_second", mrays}};
     if (!opt.mask.empty()) j["mask"] = opt.mask;
+    add_bvh_json(j, scene);
     if (verified) j["verify"] = verify_json(*verified);
     fmt::print("{}\n", j.dump(2));
   } else if (!opt.quiet) {
     fmt::print("{}: {} vertices x {} viewpoints, {} pairs seen ({:.2f}%), {} rays traced in {:.3f} s "
-               "({:.2f} Mrays/s, {} threads)\n",
+               "({:.2f} Mrays/s, {} threads; {})\n",
                opt.mesh, scene.mesh.vertex_count(), viewpoints.size(), result.seen, 100.0 * fraction, result.rays,
-               seconds, mrays, limit.threads());
+               seconds, mrays, limit.threads(), tree_text(scene));
     fmt::print("written to {} and {}\n", opt.output, viewpoints_out.string());
     if (verified) fmt::print("{}\n", verify_text(*verified));
   }
@@ -213,10 +222,11 @@ void add_visibility(CLI::App& app, Runner& run) {
   cmd->add_option("--epsilon", opt->epsilon, "ignore hits this close to either end (default: 1e-6 x bounding-box diagonal)");
   cmd->add_option("--mask", opt->mask, "also every vertex's viewpoints as a hexadecimal bitset (.csv)");
   add_threads_option(*cmd, opt->threads);
+  add_bvh_option(*cmd, opt->bvh);
   cmd->add_flag("--json", opt->json, "print one JSON object instead of text");
   cmd->add_flag("--quiet", opt->quiet, "no progress bar, no summary");
   cmd->add_option("--verify", opt->verify, "re-trace K random (viewpoint, vertex) pairs through CGAL; exit 1 on a genuine disagreement")
-      ->check(CLI::NonNegativeNumber);
+      ->check(whole_number(0));
   cmd->callback([opt, &run] { run = [opt] { return run_visibility(*opt); }; });
 }
 

@@ -16,6 +16,8 @@ void add_los(CLI::App& app, Runner& run);
 void add_visibility(CLI::App& app, Runner& run);
 void add_check(CLI::App& app, Runner& run);
 void add_bench(CLI::App& app, Runner& run);
+void add_render(CLI::App& app, Runner& run);
+void add_build(CLI::App& app, Runner& run);
 
 /// --threads N: 0 and negatives are refused (exit 2); the default is every core.
 CLI::Option* add_threads_option(CLI::App& cmd, int& threads);

@@ -1,5 +1,6 @@
 #include "common.hpp"
 
+#include <quadvis/bvh_file.hpp>
 #include <quadvis/check.hpp>
 #include <quadvis/error.hpp>
 #include <quadvis/io.hpp>
@@ -8,6 +9,10 @@
 #include <tbb/info.h>
 
 #include <algorithm>
+#include <charconv>
+#include <string_view>
+#include <system_error>
+#include <cmath>
 #include <random>
 #include <cctype>
 #include <cstdio>
@@ -48,15 +53,63 @@ void Progress::finish() {
   fmt::print(stderr, "\n");
 }
 
-Scene load_scene(const std::filesystem::path& mesh_path) {
+void check_traceable_scale(const std::string& file, const Mesh& mesh) {
+  for (std::size_t v = 0; v < mesh.positions.size(); ++v)
+    for (int k = 0; k < 3; ++k)
+      if (std::fabs(double(mesh.positions[v][k])) > kMaxCoordinate)
+        throw InputError(fmt::format("{}: vertex {} has coordinate {:g}, beyond +-{:g}: quadvis traces in 32-bit "
+                                     "floats, where distances this large overflow (move the mesh nearer the origin "
+                                     "or change its unit)",
+                                     file, v, mesh.positions[v][k], kMaxCoordinate));
+  const Aabb box = bounds(mesh);
+  if (box.empty()) return;
+  const Vec3d e = to_double(box.hi) - to_double(box.lo);
+  const double diagonal = length(e);
+  if (diagonal > 0 && diagonal < kMinMeshDiagonal)
+    throw InputError(fmt::format("{}: the mesh is only {:g} across (its bounding-box diagonal); below {:g}, products "
+                                 "of its coordinates underflow 32-bit floats (change its unit)",
+                                 file, diagonal, kMinMeshDiagonal));
+}
+
+void check_point_coordinates(const std::string& file, std::size_t line, Vec3f p) {
+  for (int k = 0; k < 3; ++k)
+    if (std::fabs(double(p[k])) > kMaxCoordinate)
+      throw InputError(fmt::format("{}:{}: coordinate {:g} is beyond +-{:g}: quadvis traces in 32-bit floats, where "
+                                   "distances this large overflow",
+                                   file, line, p[k], kMaxCoordinate));
+}
+
+Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file) {
   Scene s;
   const auto t0 = std::chrono::steady_clock::now();
   s.mesh = io::read_mesh(mesh_path);
+  check_traceable_scale(mesh_path.string(), s.mesh);
   s.load_seconds = seconds_since(t0);
   const auto t1 = std::chrono::steady_clock::now();
-  s.bvh = Qbvh::build(s.mesh);
-  s.build_seconds = seconds_since(t1);
+  if (bvh_file.empty()) {
+    s.bvh = Qbvh::build(s.mesh);
+    s.build_seconds = seconds_since(t1);
+  } else {
+    s.bvh = load_qbvh(s.mesh, bvh_file);
+    s.bvh_file = bvh_file;
+    s.bvh_load_seconds = seconds_since(t1);
+  }
   return s;
+}
+
+CLI::Option* add_bvh_option(CLI::App& cmd, std::string& bvh_file) {
+  return cmd.add_option("--bvh", bvh_file,
+                        "load the quad-BVH from this .qbvh file (quadvis build MESH -o FILE) instead of building it");
+}
+
+void add_bvh_json(nlohmann::json& j, const Scene& scene) {
+  j["bvh_file"] = scene.bvh_file.empty() ? nlohmann::json(nullptr) : nlohmann::json(scene.bvh_file);
+  j["bvh_load_seconds"] = scene.bvh_load_seconds;
+}
+
+std::string tree_text(const Scene& scene) {
+  if (scene.bvh_file.empty()) return fmt::format("tree built in {:.3f} s", scene.build_seconds);
+  return fmt::format("tree loaded from {} in {:.3f} s", scene.bvh_file, scene.bvh_load_seconds);
 }
 
 VerifyReport run_verify(const Mesh& mesh, const Tracer& fast, std::span<const Ray> rays) {
@@ -71,6 +124,13 @@ VerifyReport run_verify(const Mesh& mesh, const Tracer& fast, std::span<const Ra
   r.genuine = a.genuine;
   r.seconds = seconds_since(start);
   return r;
+}
+
+void check_verify_count(long long k) {
+  if (k > kMaxVerify)
+    throw InputError(fmt::format("--verify must be at most {}, got {} (CGAL re-traces about half a million rays a "
+                                 "second; a subset this large would take too long and too much memory)",
+                                 kMaxVerify, k));
 }
 
 void require_no_genuine(const VerifyReport& r) {
@@ -106,6 +166,21 @@ std::vector<Ray> sample_segment_rays(std::size_t n, long long k, float epsilon,
     rays.push_back(b);
   }
   return rays;
+}
+
+CLI::Validator whole_number(long long min) {
+  return CLI::Validator(
+      [min](std::string& value) -> std::string {
+        std::string_view v = value;
+        if (v.size() > 1 && v[0] == '+') v.remove_prefix(1);
+        long long n = 0;
+        const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), n);
+        if (ec == std::errc::result_out_of_range) return "'" + value + "' is too large";
+        if (ec != std::errc() || end != v.data() + v.size()) return "'" + value + "' is not a whole number";
+        if (n < min) return "must be at least " + std::to_string(min) + ", got " + value;
+        return {};
+      },
+      "INT");
 }
 
 std::string extension_of(const std::filesystem::path& path) {

@@ -4,6 +4,7 @@
 #include <quadvis/los.hpp>
 #include <quadvis/mesh.hpp>
 
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include <tbb/global_control.h>
@@ -12,6 +13,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -50,14 +52,41 @@ private:
   std::chrono::steady_clock::time_point start_, last_;
 };
 
+/// The coordinates quadvis traces correctly in 32-bit floats (README, "Limits"); outside them
+/// inputs are refused, never answered wrongly.
+/// - Huge: the watertight test multiplies three coordinate differences (t = (U·Az + …)/det, U
+///   a product of two), so |coordinates| ≤ 1e11 keep every product below FLT_MAX (3.4e38)
+///   with margin; beyond about 1e13 closest-hit distances come out infinite and, further on,
+///   hits are lost.
+/// - Tiny: a mesh less than 1e-12 across has coordinate differences whose products fall into
+///   float's subnormal range, where the edge functions lose their bits (tested: rays escape a
+///   closed sphere 3.5e-14 across), and its default line-of-sight epsilon underflows to 0.
+inline constexpr double kMaxCoordinate = 1e11;
+inline constexpr double kMinMeshDiagonal = 1e-12;
+/// Throws InputError "<file>: …" when the mesh is outside the range above.
+void check_traceable_scale(const std::string& file, const Mesh& mesh);
+/// Throws InputError "<file>:<line>: …" for a point of a CSV input beyond ±kMaxCoordinate.
+void check_point_coordinates(const std::string& file, std::size_t line, Vec3f p);
+
 /// A mesh and its quad-BVH, with the time each took.
 struct Scene {
   Mesh mesh;
   std::unique_ptr<Qbvh> bvh;
   double load_seconds = 0;
-  double build_seconds = 0;
+  double build_seconds = 0;     ///< 0 when the tree was loaded (--bvh)
+  std::string bvh_file;         ///< --bvh: the .qbvh file the tree was loaded from; "" when built
+  double bvh_load_seconds = 0;  ///< the time loading and verifying it took
 };
-Scene load_scene(const std::filesystem::path& mesh_path);
+/// Reads the mesh, refuses it outside the traceable scale (check_traceable_scale), then builds the
+/// tree — or, given `bvh_file` (--bvh), loads it from that .qbvh (bvh_file.hpp), which throws
+/// InputError "<bvh_file>: ..." for a file that is damaged or built for another mesh.
+Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file = {});
+/// `--bvh FILE` of every command that traces: the tree from `quadvis build` instead of built.
+CLI::Option* add_bvh_option(CLI::App& cmd, std::string& bvh_file);
+/// The JSON fields that say where the tree came from: bvh_file (null when built), bvh_load_seconds.
+void add_bvh_json(nlohmann::json& j, const Scene& scene);
+/// "tree built in 0.123 s" or "tree loaded from F in 0.004 s", for the text summaries.
+std::string tree_text(const Scene& scene);
 
 /// `--verify K`: a random K-subset of a run's rays re-traced through CGAL's AABB_tree and
 /// compared ray by ray with the quad-BVH (check.hpp); genuine disagreements make the command
@@ -67,6 +96,11 @@ struct VerifyReport {
   double seconds = 0;
 };
 VerifyReport run_verify(const Mesh& mesh, const Tracer& fast, std::span<const Ray> rays);
+/// `--verify K` beyond this is refused (InputError) before any work: CGAL re-traces about half a
+/// million rays a second and the K rays are held at once, so 10^7 is already half a minute and
+/// 400 MB, and an absurd K (10^9, 10^12) would end in an out-of-memory kill, not an answer.
+inline constexpr long long kMaxVerify = 10'000'000;
+void check_verify_count(long long k);
 /// Fails (RunError naming the count) when the report has a genuine disagreement.
 void require_no_genuine(const VerifyReport& report);
 std::string verify_text(const VerifyReport& report);
@@ -76,6 +110,12 @@ nlohmann::json verify_json(const VerifyReport& report);
 std::vector<Ray> sample_segment_rays(std::size_t n, long long k, float epsilon,
                                      const std::function<Segment(std::size_t)>& segment,
                                      const std::function<std::uint32_t(std::size_t)>& skip = {});
+
+/// A CLI11 check for a whole-number option, with the text as typed in its messages: "'1e9' is not
+/// a whole number", "'99999999999999999999' is too large" (CLI11 alone says "Could not convert", or
+/// silently saturates a count beyond 64 bits), "must be at least 0, got -5". Upper limits, which
+/// have reasons to give, are checked by the commands.
+CLI::Validator whole_number(long long min = std::numeric_limits<long long>::min());
 
 /// Lower-case extension with the dot (".vtp"), "" when there is none.
 std::string extension_of(const std::filesystem::path& path);

@@ -1,5 +1,6 @@
 // quadvis: visibility on triangle meshes with a quad-BVH ray tracer.
 #include "command.hpp"
+#include "signals.hpp"
 
 #include <quadvis/error.hpp>
 #include <quadvis/version.hpp>
@@ -32,6 +33,7 @@ CLI::Option* add_threads_option(CLI::App& cmd, int& threads) {
 
 int main(int argc, char** argv) {
   using namespace quadvis;
+  cli::install_interrupt_handlers();  // an interrupted run leaves no partial or temporary file
   CLI::App app{"quadvis: visibility on triangle meshes with a quad-BVH ray tracer"};
   app.set_version_flag("--version", std::string("quadvis ") + kVersion);
   app.require_subcommand(1);
@@ -42,6 +44,8 @@ int main(int argc, char** argv) {
   cli::add_visibility(app, run);
   cli::add_check(app, run);
   cli::add_bench(app, run);
+  cli::add_render(app, run);
+  cli::add_build(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -29,7 +29,8 @@ struct BuildOptions {
 
 /// The shape of a built tree, for `info` and the benchmark.
 struct BvhStats {
-  double build_ms = 0;
+  double build_ms = 0;            ///< 0 for a tree read from a .qbvh file (bvh_file.hpp) ...
+  double load_ms = 0;             ///< ... which took this long to read and verify instead
   std::size_t triangles = 0;      ///< triangles in the tree (zero-area ones excluded)
   std::size_t inner_nodes = 0;
   std::size_t leaves = 0;
@@ -80,6 +81,7 @@ public:
 
   struct Impl;
 private:
+  friend struct QbvhAccess;  // lib/src/bvh: the .qbvh file code (bvh_file.hpp) reads and makes trees
   explicit Qbvh(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };

@@ -1,5 +1,6 @@
 #include "bvh/collapse_to_wide.hpp"
 #include "bvh/primitives.hpp"
+#include "bvh/qbvh_impl.hpp"
 
 #include <quadvis/bvh.hpp>
 
@@ -9,26 +10,16 @@
 
 namespace quadvis {
 
-struct Qbvh::Impl {
-  bvh::WideBvh4 tree;
-  bvh::QbvhView view;
-  const bvh::KernelTable* kernels = nullptr;
-  Isa isa = Isa::scalar;
-  BvhStats stats;
-};
-
-namespace {
-
-BvhStats wide_stats(const bvh::WideBvh4& tree, std::size_t triangles) {
+BvhStats bvh::wide_stats(std::span<const bvh::WideNode4> nodes, std::size_t blocks, std::size_t triangles) {
   BvhStats s;
   s.triangles = triangles;
-  s.node_bytes = tree.nodes.size() * sizeof(bvh::WideNode4);
-  s.triangle_bytes = tree.blocks.size() * sizeof(bvh::Tri4);
-  if (tree.nodes.empty()) return s;
+  s.node_bytes = nodes.size() * sizeof(bvh::WideNode4);
+  s.triangle_bytes = blocks * sizeof(bvh::Tri4);
+  if (nodes.empty()) return s;
   float root_area = 0;
   {
     Aabb root;
-    const bvh::WideNode4& r = tree.nodes[0];
+    const bvh::WideNode4& r = nodes[0];
     for (int i = 0; i < 4; ++i)
       if (r.child[i] != bvh::kEmptySlot) {
         root.extend(Vec3f{r.lo_x[i], r.lo_y[i], r.lo_z[i]});
@@ -44,7 +35,7 @@ BvhStats wide_stats(const bvh::WideBvh4& tree, std::size_t triangles) {
     const auto [index, depth] = stack.back();
     stack.pop_back();
     ++s.inner_nodes;
-    const bvh::WideNode4& n = tree.nodes[index];
+    const bvh::WideNode4& n = nodes[index];
     for (int i = 0; i < 4; ++i) {
       if (n.child[i] == bvh::kEmptySlot) continue;
       Aabb b;
@@ -67,15 +58,13 @@ BvhStats wide_stats(const bvh::WideBvh4& tree, std::size_t triangles) {
   return s;
 }
 
-const bvh::KernelTable& kernels_for(Isa isa) {
+const bvh::KernelTable& bvh::kernels_for(Isa isa) {
   switch (isa) {
     case Isa::scalar: return bvh::kKernelsScalar;
     case Isa::sse41: return bvh::kKernelsSse41;
   }
   throw std::invalid_argument("unknown ISA");
 }
-
-}  // namespace
 
 Qbvh::Qbvh(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Qbvh::~Qbvh() = default;
@@ -87,10 +76,15 @@ std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options,
   const bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options, 4);
   impl->tree = bvh::collapse_to_wide(binary, mesh.positions, mesh.triangles, prims.triangle);
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  impl->stats = wide_stats(impl->tree, prims.triangle.size());
+  impl->stats = bvh::wide_stats(impl->tree.nodes, impl->tree.blocks.size(), prims.triangle.size());
   impl->stats.build_ms = ms;
   impl->isa = isa;
-  impl->kernels = &kernels_for(isa);
+  impl->kernels = &bvh::kernels_for(isa);
+  impl->mesh_triangles = mesh.triangles.data();
+  impl->mesh_triangle_count = mesh.triangles.size();
+  impl->options = options;
+  impl->node_count = impl->tree.nodes.size();
+  impl->block_count = impl->tree.blocks.size();
   impl->view.nodes = impl->tree.nodes.empty() ? nullptr : impl->tree.nodes.data();
   impl->view.blocks = impl->tree.blocks.data();
   impl->view.mesh_positions = mesh.positions.data();
