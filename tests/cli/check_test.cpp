@@ -121,6 +121,7 @@ TEST(CliCheck, BadInputExitsTwoWithAMessage) {
       {{"check", torus(), "--rays", "0"}, "--rays"},
       {{"check", torus(), "--rays", "-5"}, "--rays"},
       {{"check", torus(), "--rays", "many"}, "--rays"},
+      {{"check", torus(), "--rays", "1000000000000"}, "must be at most 10000000"},
       {{"check", torus(), "--threads", "0"}, "--threads"},
       {{"check", torus(), "--seed", "x"}, "--seed"},
       {{"check"}, "MESH"},

@@ -29,6 +29,7 @@ struct CheckOptions {
   bool json = false;
   bool quiet = false;
   int threads = 0;
+  std::string bvh;  ///< --bvh: the tree from this .qbvh file instead of built
 };
 
 /// A float for JSON: nlohmann writes non-finite numbers as null; say so where it matters.
@@ -107,7 +108,7 @@ void print_row(const std::string& name, const check::Agreement& a) {
 
 int run_check(const CheckOptions& opt) {
   const ThreadLimit limit(opt.threads);
-  const Scene scene = load_scene(opt.mesh);
+  const Scene scene = load_scene(opt.mesh, opt.bvh);
   const auto oracle_start = std::chrono::steady_clock::now();
   const auto oracle = check::make_cgal_tracer(scene.mesh);
   const double oracle_build_seconds = seconds_since(oracle_start);
@@ -140,7 +141,12 @@ int run_check(const CheckOptions& opt) {
         {"rays", set.rays.size()},
         {"seed", opt.seed},
         {"threads", limit.threads()},
-        {"fast", {{"tracer", scene.bvh->name()}, {"isa", isa_name(scene.bvh->isa())}, {"build_seconds", scene.build_seconds}}},
+        {"fast",
+         {{"tracer", scene.bvh->name()},
+          {"isa", isa_name(scene.bvh->isa())},
+          {"build_seconds", scene.build_seconds},
+          {"bvh_file", scene.bvh_file.empty() ? nlohmann::json(nullptr) : nlohmann::json(scene.bvh_file)},
+          {"bvh_load_seconds", scene.bvh_load_seconds}}},
         {"oracle", {{"tracer", oracle->name()}, {"build_seconds", oracle_build_seconds}}},
         {"tolerances",
          {{"t_relative", compare.t_relative_tolerance},
@@ -168,9 +174,9 @@ int run_check(const CheckOptions& opt) {
                90.0 - std::acos(check::kSteepCosine) * 180.0 / 3.14159265358979323846);
     // Each ray is traced twice per tracer (occluded, then intersect): the rate counts both.
     auto rate = [&](double seconds) { return seconds > 0 ? 2e-6 * double(total.rays) / seconds : 0.0; };
-    fmt::print("  time: fast = {} {:.3f} s ({:.2f} M queries/s, build {:.3f} s); oracle = {} {:.3f} s "
+    fmt::print("  time: fast = {} {:.3f} s ({:.2f} M queries/s, {}); oracle = {} {:.3f} s "
                "({:.2f} M queries/s, build {:.3f} s)\n",
-               scene.bvh->name(), total.fast_seconds(), rate(total.fast_seconds()), scene.build_seconds,
+               scene.bvh->name(), total.fast_seconds(), rate(total.fast_seconds()), tree_text(scene),
                oracle->name(), total.oracle_seconds(), rate(total.oracle_seconds()), oracle_build_seconds);
   }
   if (total.genuine > 0) {
@@ -198,12 +204,24 @@ void add_check(CLI::App& app, Runner& run) {
         return {};
       },
       "");
+  // Every ray and both tracers' answers are held at once (about 100 bytes a ray), and CGAL
+  // traces about half a million rays a second: the --verify bound applies here too.
+  const CLI::Validator at_most_max(
+      [](std::string& text) -> std::string {
+        std::uint64_t value = 0;
+        std::from_chars(text.data(), text.data() + text.size(), value);
+        if (value <= std::uint64_t(kMaxVerify)) return {};
+        return fmt::format("must be at most {} (all rays are held in memory), got {}", kMaxVerify, text);
+      },
+      "");
   cmd->add_option("--rays", opt->rays, "rays in all, split over AO rays, random segments and aimed rays")
       ->check(at_least_one)
+      ->check(at_most_max)
       ->capture_default_str();
   cmd->add_option("--seed", opt->seed, "seed of the random rays")->capture_default_str();
   cmd->add_flag("--json", opt->json, "print one JSON object (counts per family, the worst cases) instead of text");
   add_threads_option(*cmd, opt->threads);
+  add_bvh_option(*cmd, opt->bvh);
   cmd->add_flag("--quiet", opt->quiet, "no progress bar and no text summary (the exit status still tells)");
   cmd->footer("Exit status: 0 when every disagreement is grazing, 1 when any is genuine, 2 on bad input.\n");
   cmd->callback([opt, &run] { run = [opt] { return run_check(*opt); }; });

@@ -3,6 +3,8 @@
 #include "bvh/wide_node.hpp"
 #include "simd/vfloat4_sse41.hpp"
 
+#include <quadvis/error.hpp>
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_invoke.h>
 #include <tbb/parallel_reduce.h>
@@ -12,6 +14,7 @@
 #include <limits>
 #include <memory>
 #include <stdexcept>
+#include <string>
 
 namespace quadvis::bvh {
 namespace {
@@ -79,9 +82,12 @@ struct BinMapping {
   unsigned bins;
   unsigned bin(Vec3f c, int axis) const {
     const float f = (c[axis] - lo[axis]) * scale[axis];
-    // f can round up to `bins` for the largest centroid; clamp.
-    const auto b = static_cast<unsigned>(std::max(0.0f, f));
-    return std::min(b, bins - 1);
+    // f can round up to `bins` for the largest centroid, and is inf or NaN when the extent is
+    // subnormal (the scale overflows): clamp before converting (found by fuzzing; converting
+    // an out-of-range float is undefined).
+    if (!(f > 0.0f)) return 0;
+    if (f >= float(bins - 1)) return bins - 1;
+    return static_cast<unsigned>(f);
   }
 };
 
@@ -298,7 +304,8 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
     throw std::invalid_argument("max_leaf_size must be in 1..16");
   if (options.bins < 2 || options.bins > kMaxBins) throw std::invalid_argument("bins must be in 2..64");
   if (boxes.size() != centroids.size()) throw std::invalid_argument("boxes and centroids differ in size");
-  if (boxes.size() >= kLeafBit) throw std::invalid_argument("too many primitives for the BVH index range");
+  if (boxes.size() >= kLeafBit)
+    throw InputError(std::to_string(boxes.size()) + " triangles: more than the BVH's index range holds (2^31 - 1)");
   BinaryBvh bvh;
   bvh.prim_index.resize(boxes.size());
   for (std::uint32_t i = 0; i < bvh.prim_index.size(); ++i) bvh.prim_index[i] = i;

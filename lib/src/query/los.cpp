@@ -36,7 +36,12 @@ LosAnswer blocked_at(const Segment& s, Vec3d origin, Vec3d dir, const Hit& h) {
 
 }  // namespace
 
-float default_epsilon(const Mesh& mesh) { return 1e-6f * bounds(mesh).diagonal(); }
+// The diagonal in double: in float its square under- or overflows for meshes far from unit size.
+float default_epsilon(const Mesh& mesh) {
+  const Aabb b = bounds(mesh);
+  if (b.empty()) return 0.0f;
+  return float(1e-6 * length(to_double(b.hi) - to_double(b.lo)));
+}
 
 void check_epsilon(float epsilon) {
   if (std::isfinite(epsilon) && epsilon >= 0.0f) return;
