@@ -57,20 +57,11 @@ inline double edge_function_double(float px, float py, float qx, float qy) {
   return double(qx) * double(py) - double(qy) * double(px);
 }
 
-/// t and the barycentrics of a hit, in double from the sheared float coordinates, once the
-/// sign test has said the ray passes inside. In float, the edge functions of a sliver (two
-/// long edges and a short one) far from the origin lose most of their digits to
-/// cancellation, and t = T/det with them: 1e-3 relative error was seen on an interior scene's
-/// wall strips. In double the edge functions are correct to the last bit of the sheared
-/// coordinates, so t is as accurate as the vertices' own rounding allows. The window is
-/// checked on the t that is reported (rounded to float), so a hit at exactly the best t so
-/// far is still accepted and ties are decided by id.
-inline bool watertight_hit_double(float Ax, float Ay, float Bx, float By, float Cx, float Cy,
-                                  float Az, float Bz, float Cz, float tnear, float tfar,
-                                  TriangleHit& hit) {
-  const double U = edge_function_double(Bx, By, Cx, Cy);
-  const double V = edge_function_double(Cx, Cy, Ax, Ay);
-  const double W = edge_function_double(Ax, Ay, Bx, By);
+/// t and the barycentrics of a hit from its edge functions in double (det = U + V + W). The
+/// window is checked on the t that is reported (rounded to float), so a hit at exactly the best
+/// t so far is still accepted and ties are decided by id.
+inline bool hit_from_edges_double(double U, double V, double W, float Az, float Bz, float Cz,
+                                  float tnear, float tfar, TriangleHit& hit) {
   const double det = U + V + W;
   if (det == 0.0) return false;
   const double T = U * Az + V * Bz + W * Cz;
@@ -78,6 +69,19 @@ inline bool watertight_hit_double(float Ax, float Ay, float Bx, float By, float 
   if (!(t >= tnear && t <= tfar)) return false;
   hit = {t, float(V / det), float(W / det)};
   return true;
+}
+
+/// t and the barycentrics of a hit, in double from the sheared float coordinates, once the
+/// sign test has said the ray passes inside. In float, the edge functions of a sliver (two
+/// long edges and a short one) far from the origin lose most of their digits to
+/// cancellation, and t = T/det with them: 1e-3 relative error was seen on an interior scene's
+/// wall strips. In double the edge functions are correct to the last bit of the sheared
+/// coordinates, so t is as accurate as the vertices' own rounding allows.
+inline bool watertight_hit_double(float Ax, float Ay, float Bx, float By, float Cx, float Cy,
+                                  float Az, float Bz, float Cz, float tnear, float tfar,
+                                  TriangleHit& hit) {
+  return hit_from_edges_double(edge_function_double(Bx, By, Cx, Cy), edge_function_double(Cx, Cy, Ax, Ay),
+                               edge_function_double(Ax, Ay, Bx, By), Az, Bz, Cz, tnear, tfar, hit);
 }
 
 /// The fallback of the watertight test for a triangle with an edge function that is exactly
@@ -90,7 +94,7 @@ inline bool watertight_double_fallback(float Ax, float Ay, float Bx, float By, f
   const double V = edge_function_double(Cx, Cy, Ax, Ay);
   const double W = edge_function_double(Ax, Ay, Bx, By);
   if ((U < 0 || V < 0 || W < 0) && (U > 0 || V > 0 || W > 0)) return false;
-  return watertight_hit_double(Ax, Ay, Bx, By, Cx, Cy, Az, Bz, Cz, tnear, tfar, hit);
+  return hit_from_edges_double(U, V, W, Az, Bz, Cz, tnear, tfar, hit);
 }
 
 /// Tests one triangle; returns true and fills `hit` when the ray hits it with t in [tnear, tfar].
