@@ -4,6 +4,18 @@ add_executable(quadvis ${QUADVIS_CLI_SOURCES})
 target_link_libraries(quadvis PRIVATE quadvis::quadvis CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json quadvis_warnings quadvis_opt)
 install(TARGETS quadvis RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
+# Open MPI (Debian libopenmpi-dev): `mpirun -n R quadvis ao|los|visibility` splits a job over R
+# processes (tools/quadvis/distributed.hpp). Without it the tool is built for one process.
+set(MPI_CXX_SKIP_MPICXX ON)  # the C API only: MPI's C++ bindings are deprecated
+find_package(MPI COMPONENTS CXX)
+if(MPI_CXX_FOUND)
+  target_link_libraries(quadvis PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(quadvis PRIVATE QUADVIS_HAVE_MPI)
+  message(STATUS "quadvis: MPI ${MPI_CXX_VERSION} found; distributed runs enabled")
+else()
+  message(STATUS "quadvis: MPI not found (apt-get install libopenmpi-dev openmpi-bin); one process only")
+endif()
+
 # Intel Embree 3, for `quadvis bench` only (an adapter under tools/bench, not in the library).
 if(QUADVIS_WITH_EMBREE)
   find_package(embree 3 QUIET)

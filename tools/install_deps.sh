@@ -16,7 +16,7 @@ $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-rec
   build-essential cmake g++ pkg-config \
   libopenmesh-dev libcgal-dev libcgal-demo libvtk9-dev libtbb-dev \
   libcli11-dev libfmt-dev nlohmann-json3-dev zlib1g-dev libpng-dev libgtest-dev \
-  libembree-dev >/dev/null
+  libembree-dev libopenmpi-dev openmpi-bin >/dev/null
 # --no-install-recommends: paraview recommends python3-paraview, which would remove libvtk9-dev.
 $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
   paraview xvfb xauth >/dev/null

@@ -385,7 +385,7 @@ TEST(CliAo, BadInputExitsWithStatusTwoAndAMessageAndWritesNothing) {
   const std::string ico = data_file("icosphere.off").string();
   const std::vector<BadCase> cases{
       {"missing mesh", {"@/nothing.off", "-o", "@/out.vtp"}, "nothing.off: no such file"},
-      {"unknown extension", {ico, "-o", "@/out.xyz"}, "out.xyz: unknown output extension '.xyz' (expected .vtp .ply .obj .off .csv)"},
+      {"unknown extension", {ico, "-o", "@/out.xyz"}, "out.xyz: unknown output extension '.xyz' (expected .vtp .pvtp .ply .obj .off .csv)"},
       {"missing folder", {ico, "-o", "@/no/such/out.vtp"}, "no/such/out.vtp: output folder does not exist"},
       {"zero samples", {ico, "-o", "@/out.vtp", "--samples", "0"}, "--samples must be at least 1"},
       {"negative samples", {ico, "-o", "@/out.vtp", "--samples", "-5"}, "--samples must be at least 1"},

@@ -65,7 +65,8 @@ Process::Process(const std::vector<std::string>& args, const RunOptions& options
   const std::string tag = std::to_string(::getpid()) + "-" + std::to_string(counter++);
   out_path_ = tmp / ("quadvis-test-out-" + tag);
   err_path_ = tmp / ("quadvis-test-err-" + tag);
-  std::vector<std::string> argv_s{QUADVIS_BINARY};
+  std::vector<std::string> argv_s = options.launcher;
+  argv_s.push_back(QUADVIS_BINARY);
   argv_s.insert(argv_s.end(), args.begin(), args.end());
   std::vector<char*> argv;
   for (auto& a : argv_s) argv.push_back(a.data());

@@ -26,6 +26,9 @@ struct RunOptions {
   long long file_size_limit = -1;
   /// Signals the child starts with ignored (as `nohup` or a background job would start it).
   std::vector<int> ignored_signals{};
+  /// A program (absolute path) and its arguments to start the binary with, e.g. {mpiexec, "-n",
+  /// "2"}: the binary and `args` follow. Empty: the binary itself.
+  std::vector<std::string> launcher{};
 };
 
 /// The whole file as bytes ("" when it cannot be read).

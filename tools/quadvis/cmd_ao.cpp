@@ -5,6 +5,7 @@
 // in the output path must not cost the minutes a large bake takes.
 #include "command.hpp"
 #include "common.hpp"
+#include "distributed.hpp"
 
 #include <quadvis/ao.hpp>
 #include <quadvis/csv.hpp>
@@ -17,6 +18,8 @@
 
 #include <optional>
 #include <random>
+
+#include <bit>
 
 #include <chrono>
 #include <cmath>
@@ -58,15 +61,16 @@ struct AoCliOptions {
   std::string bvh;       ///< --bvh: the tree from this .qbvh file instead of built
 };
 
-enum class OutputFormat { vtp, dcc_mesh, csv };
+enum class OutputFormat { vtp, pvtp, dcc_mesh, csv };
 
 OutputFormat output_format(const std::string& output) {
   const std::string ext = extension_of(output);
   if (ext == ".vtp") return OutputFormat::vtp;
+  if (ext == ".pvtp") return OutputFormat::pvtp;
   if (ext == ".ply" || ext == ".obj" || ext == ".off") return OutputFormat::dcc_mesh;
   if (ext == ".csv") return OutputFormat::csv;
   throw InputError(output + ": unknown output extension '" + fs::path(output).extension().string() +
-                   "' (expected .vtp .ply .obj .off .csv)");
+                   "' (expected .vtp .pvtp .ply .obj .off .csv)");
 }
 
 AoOptions ao_options(const AoCliOptions& opt) {
@@ -108,8 +112,9 @@ std::vector<float> flatten(const std::vector<Vec3f>& v) {
   return out;
 }
 
-/// `max_distance` as the user gave it (the tracer's float would show 0.9 as 0.899999976).
-void write_vtp(const fs::path& out, const Mesh& mesh, const AoOptions& ao, double max_distance, const AoResult& result) {
+/// The mesh with its results, as .vtp holds them; `max_distance` as the user gave it (the tracer's
+/// float would show 0.9 as 0.899999976).
+io::PolyData ao_polydata(const Mesh& mesh, const AoOptions& ao, double max_distance, const AoResult& result) {
   io::PolyData data = io::to_polydata(mesh);
   // One tuple per polygon with --per-face: the polys are the only cells, so cell k = polygon k.
   std::vector<io::DataArray>& arrays = ao.per_face ? data.cell_data : data.point_data;
@@ -125,7 +130,19 @@ void write_vtp(const fs::path& out, const Mesh& mesh, const AoOptions& ao, doubl
       {"per_face", ao.per_face ? 1.0 : 0.0},
       {"quadvis_version", std::string(kVersion)},
   };
-  io::write_vtp(out, data);
+  return data;
+}
+
+/// OUT.pvtp: each rank writes its piece OUT_<rank>.vtp (io::polydata_piece of the whole), rank 0
+/// the index once every piece is written; all files replace the old ones together.
+void write_pieces(const fs::path& out, const io::PolyData& whole) {
+  io::OutputGroup written_together;
+  const io::PolyData piece = io::polydata_piece(whole, std::size_t(dist::rank()), std::size_t(dist::size()));
+  io::write_vtp(io::piece_path(out, std::size_t(dist::rank())), piece);
+  dist::checkpoint();  // every piece written (as a temporary file)
+  if (dist::root()) io::write_pvtp(out, piece, std::size_t(dist::size()));
+  dist::checkpoint();
+  written_together.commit();
 }
 
 void write_ao_csv(const fs::path& out, const AoOptions& ao, const AoResult& result) {
@@ -143,6 +160,49 @@ void write_ao_csv(const fs::path& out, const AoOptions& ao, const AoResult& resu
   });
 }
 
+/// The AO of every point, shared out between the ranks of a distributed run (distributed.hpp):
+/// rank 0 (`everyone`: every rank) gets the whole result, bit for bit what one process computes;
+/// the others an empty one.
+AoResult traced_ao(const Tracer& tracer, const Mesh& mesh, const AoOptions& ao, bool everyone) {
+  if (!dist::distributed()) return ambient_occlusion(tracer, mesh, ao);
+  AoOptions share = ao;
+  share.progress = {};  // rank 0's bar shows the points handed out, over all ranks
+  const AoRayGenerator gen(mesh, share);
+  const std::size_t n = gen.points(), words = ao.bent_normals ? 4 : 1;
+  std::vector<std::uint32_t> bits(n * words, 0);
+  std::uint64_t rays = 0;
+  dist::for_each_chunk(n, [&](std::size_t first, std::size_t count) {
+    const AoResult part = ambient_occlusion(tracer, gen, first, count);
+    for (std::size_t i = 0; i < count; ++i) {
+      std::uint32_t* out = &bits[(first + i) * words];
+      out[0] = std::bit_cast<std::uint32_t>(part.ao[i]);
+      if (ao.bent_normals) {
+        const Vec3f& b = part.bent_normals[i];
+        out[1] = std::bit_cast<std::uint32_t>(b.x);
+        out[2] = std::bit_cast<std::uint32_t>(b.y);
+        out[3] = std::bit_cast<std::uint32_t>(b.z);
+      }
+    }
+    rays += part.rays;
+    if (ao.progress) ao.progress(first + count, n);
+  });
+  dist::merge(bits, everyone);
+  dist::sum({&rays, 1}, everyone);
+  AoResult result;
+  if (!dist::root() && !everyone) return result;
+  result.normals = gen.normals();
+  result.rays = rays;
+  result.ao.resize(n);
+  if (ao.bent_normals) result.bent_normals.resize(n);
+  for (std::size_t p = 0; p < n; ++p) {
+    const std::uint32_t* in = &bits[p * words];
+    result.ao[p] = std::bit_cast<float>(in[0]);
+    if (ao.bent_normals)
+      result.bent_normals[p] = {std::bit_cast<float>(in[1]), std::bit_cast<float>(in[2]), std::bit_cast<float>(in[3])};
+  }
+  return result;
+}
+
 int run_ao(const AoCliOptions& opt) {
   const OutputFormat format = output_format(opt.output);
   if (format == OutputFormat::dcc_mesh && opt.per_face)
@@ -156,19 +216,24 @@ int run_ao(const AoCliOptions& opt) {
   const fs::path output(opt.output);
   std::vector<fs::path> inputs{opt.mesh};
   if (!opt.bvh.empty()) inputs.push_back(opt.bvh);
-  io::check_output_paths({&output, 1}, inputs);  // what write_atomically refuses at the end, now
+  std::vector<fs::path> outputs{output};
+  if (format == OutputFormat::pvtp)
+    for (int r = 0; r < dist::size(); ++r) outputs.push_back(io::piece_path(output, std::size_t(r)));
+  io::check_output_paths(outputs, inputs);  // what write_atomically refuses at the end, now
 
   const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
   const Scene scene = load_scene(opt.mesh, opt.bvh);
   if (!ao.per_face && ao.normals == NormalSource::file && scene.mesh.normals.empty())
     throw InputError(opt.mesh + ": has no vertex normals for --normals file (use --normals area or angle)");
 
-  Progress progress("ao", opt.quiet);
+  Progress progress("ao", opt.quiet || !dist::root());
   if (progress.enabled()) ao.progress = [&progress](std::uint64_t done, std::uint64_t total) { progress.update(done, total); };
   const auto trace_start = std::chrono::steady_clock::now();
-  const AoResult result = ambient_occlusion(*scene.bvh, scene.mesh, ao);
+  const AoResult result = traced_ao(*scene.bvh, scene.mesh, ao, format == OutputFormat::pvtp);
   const double trace_seconds = seconds_since(trace_start);
   progress.finish();
+  if (format == OutputFormat::pvtp) write_pieces(opt.output, ao_polydata(scene.mesh, ao, opt.max_distance, result));
+  if (!dist::root()) return 0;  // rank 0 writes what all ranks computed
 
   std::optional<VerifyReport> verified;
   if (opt.verify > 0) {
@@ -188,7 +253,8 @@ int run_ao(const AoCliOptions& opt) {
   }
 
   switch (format) {
-    case OutputFormat::vtp: write_vtp(opt.output, scene.mesh, ao, opt.max_distance, result); break;
+    case OutputFormat::vtp: io::write_vtp(opt.output, ao_polydata(scene.mesh, ao, opt.max_distance, result)); break;
+    case OutputFormat::pvtp: break;  // written above, by every rank
     case OutputFormat::dcc_mesh: io::write_mesh(opt.output, scene.mesh, result.ao, "ambient_occlusion"); break;
     case OutputFormat::csv: write_ao_csv(opt.output, ao, result); break;
   }
@@ -210,6 +276,7 @@ int run_ao(const AoCliOptions& opt) {
         {"max_distance", std::isinf(opt.max_distance) ? nlohmann::json(nullptr) : nlohmann::json(opt.max_distance)},
         {"normals", normals_used(ao, scene.mesh)},
         {"threads", limit.threads()},
+        {"ranks", dist::size()},
         {"rays", result.rays},
         {"load_seconds", scene.load_seconds},
         {"build_seconds", scene.build_seconds},
@@ -237,7 +304,9 @@ void add_ao(CLI::App& app, Runner& run) {
   auto opt = std::make_shared<AoCliOptions>();
   CLI::App* cmd = app.add_subcommand("ao", "bake ambient occlusion (and bent normals) per vertex or per face");
   cmd->add_option("MESH", opt->mesh, "mesh file (.obj .off .ply .stl .om)")->required();
-  cmd->add_option("-o,--output", opt->output, "output: .vtp (ParaView), .ply .obj .off (AO as grey vertex colour), .csv")
+  cmd->add_option("-o,--output", opt->output,
+                  "output: .vtp (ParaView), .pvtp (ParaView, one piece per rank), .ply .obj .off (AO as grey vertex "
+                  "colour), .csv")
       ->required();
   cmd->add_option("--samples", opt->samples, "cosine-weighted directions per point (at most 1048576)")
       ->capture_default_str()

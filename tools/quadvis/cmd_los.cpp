@@ -25,6 +25,7 @@
 // Everything that can be refused is refused before the mesh is read and anything is traced.
 #include "command.hpp"
 #include "common.hpp"
+#include "distributed.hpp"
 
 #include <quadvis/csv.hpp>
 #include <quadvis/error.hpp>
@@ -35,6 +36,8 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -227,6 +230,7 @@ void report(const LosCliOptions& opt, const Scene& scene, const ThreadLimit& lim
                      {"visible_fraction", fraction},
                      {"epsilon", epsilon},
                      {"threads", limit.threads()},
+                     {"ranks", dist::size()},
                      {"load_seconds", scene.load_seconds},
                      {"build_seconds", scene.build_seconds},
                      {"seconds", s.seconds},
@@ -240,6 +244,85 @@ void report(const LosCliOptions& opt, const Scene& scene, const ThreadLimit& lim
                tree_text(scene));
     fmt::print("written to {}\n", opt.output);
   }
+}
+
+/// line_of_sight of every segment, shared out between the ranks of a distributed run
+/// (distributed.hpp): rank 0 gets every answer, bit for bit what one process computes.
+LosResult traced_los(const Tracer& tracer, const Mesh& mesh, std::span<const Segment> segments, const LosOptions& los) {
+  if (!dist::distributed()) return line_of_sight(tracer, mesh, segments, los);
+  LosOptions share = los;
+  share.progress = {};  // rank 0's bar shows the segments handed out, over all ranks
+  const std::size_t n = segments.size();
+  constexpr std::size_t kWords = 6;  // answered (1 visible, 2 blocked), distance, point x y z, triangle
+  std::vector<std::uint32_t> bits(n * kWords, 0);
+  std::uint64_t totals[3] = {0, 0, 0};  // traced, rays, visible
+  dist::for_each_chunk(n, [&](std::size_t first, std::size_t count) {
+    const LosResult part = line_of_sight(tracer, mesh, segments.subspan(first, count), share);
+    for (std::size_t i = 0; i < count; ++i) {
+      const LosAnswer& a = part.answers[i];
+      std::uint32_t* out = &bits[(first + i) * kWords];
+      out[0] = a.visible ? 1 : 2;
+      out[1] = std::bit_cast<std::uint32_t>(a.distance);
+      out[2] = std::bit_cast<std::uint32_t>(a.point.x);
+      out[3] = std::bit_cast<std::uint32_t>(a.point.y);
+      out[4] = std::bit_cast<std::uint32_t>(a.point.z);
+      out[5] = a.triangle;
+    }
+    totals[0] += part.traced;
+    totals[1] += part.rays;
+    totals[2] += part.visible;
+    if (los.progress) los.progress(first + count, n);
+  });
+  dist::merge(bits);
+  dist::sum(totals);
+  LosResult result;
+  if (!dist::root()) return result;
+  result.answers.resize(n);
+  for (std::size_t s = 0; s < n; ++s) {
+    const std::uint32_t* in = &bits[s * kWords];
+    LosAnswer& a = result.answers[s];
+    a.visible = in[0] == 1;
+    a.distance = std::bit_cast<float>(in[1]);
+    a.point = {std::bit_cast<float>(in[2]), std::bit_cast<float>(in[3]), std::bit_cast<float>(in[4])};
+    a.triangle = in[5];
+  }
+  result.traced = totals[0];
+  result.rays = totals[1];
+  result.visible = totals[2];
+  result.epsilon = resolve_epsilon(los.epsilon, mesh);
+  return result;
+}
+
+/// all_pairs_line_of_sight (without rows) of every observer, shared out between the ranks.
+AllPairsResult traced_all_pairs(const Tracer& tracer, const Mesh& mesh, std::span<const Vec3f> observers,
+                                std::span<const Vec3f> targets, const LosOptions& los) {
+  if (!dist::distributed()) return all_pairs_line_of_sight(tracer, mesh, observers, targets, los);
+  LosOptions share = los;
+  share.progress = {};
+  AllPairsResult all;
+  all.sees.assign(observers.size(), 0);
+  all.seen_by.assign(targets.size(), 0);
+  std::uint64_t totals[4] = {0, 0, 0, 0};  // pairs, traced, rays, visible
+  dist::for_each_chunk(observers.size(), [&](std::size_t first, std::size_t count) {
+    const AllPairsResult part = all_pairs_line_of_sight(tracer, mesh, observers.subspan(first, count), targets, share);
+    std::copy(part.sees.begin(), part.sees.end(), all.sees.begin() + std::ptrdiff_t(first));
+    for (std::size_t t = 0; t < targets.size(); ++t) all.seen_by[t] += part.seen_by[t];
+    totals[0] += part.pairs;
+    totals[1] += part.traced;
+    totals[2] += part.rays;
+    totals[3] += part.visible;
+    if (los.progress) los.progress(first + count, observers.size());
+  });
+  dist::sum(all.sees);  // zero where another rank computed
+  dist::sum(all.seen_by);
+  dist::sum(totals);
+  if (!dist::root()) return {};
+  all.pairs = totals[0];
+  all.traced = totals[1];
+  all.rays = totals[2];
+  all.visible = totals[3];
+  all.epsilon = resolve_epsilon(los.epsilon, mesh);
+  return all;
 }
 
 int run_pairs(const LosCliOptions& opt) {
@@ -267,12 +350,13 @@ int run_pairs(const LosCliOptions& opt) {
   const Scene scene = load_scene(opt.mesh, opt.bvh);
   LosOptions los;
   los.epsilon = opt.epsilon;
-  Progress progress("los", opt.quiet);
+  Progress progress("los", opt.quiet || !dist::root());
   if (progress.enabled()) los.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
   const auto start = std::chrono::steady_clock::now();
-  const LosResult result = line_of_sight(*scene.bvh, scene.mesh, segments, los);
+  const LosResult result = traced_los(*scene.bvh, scene.mesh, segments, los);
   const Summary summary{segments.size(), result.traced, result.rays, result.visible, seconds_since(start)};
   progress.finish();
+  if (!dist::root()) return 0;  // rank 0 writes what all ranks computed
   nlohmann::json extra = nlohmann::json::object();
   if (opt.verify > 0) {
     const auto rays = sample_segment_rays(segments.size(), opt.verify, result.epsilon,
@@ -297,6 +381,8 @@ int run_all_pairs(const LosCliOptions& opt) {
   if (!opt.matrix.empty()) {
     if (extension_of(opt.matrix) != ".csv")
       throw InputError(opt.matrix + ": --matrix writes CSV; give it a .csv name");
+    if (dist::distributed())
+      throw InputError("--matrix is written row by row by one process, in bounded memory: run it without mpirun");
     outputs.push_back(opt.matrix);
   }
   std::vector<fs::path> inputs{opt.mesh, opt.from, opt.to};
@@ -312,13 +398,13 @@ int run_all_pairs(const LosCliOptions& opt) {
   const Scene scene = load_scene(opt.mesh, opt.bvh);
   LosOptions los;
   los.epsilon = opt.epsilon;
-  Progress progress("los", opt.quiet);
+  Progress progress("los", opt.quiet || !dist::root());
   if (progress.enabled()) los.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
   const auto start = std::chrono::steady_clock::now();
   AllPairsResult result;
   io::OutputGroup written_together;  // the matrix and OUT replace the old ones together or not at all
   if (opt.matrix.empty()) {
-    result = all_pairs_line_of_sight(*scene.bvh, scene.mesh, observers.positions, targets.positions, los);
+    result = traced_all_pairs(*scene.bvh, scene.mesh, observers.positions, targets.positions, los);
   } else {
     io::write_csv(opt.matrix, [&](io::CsvWriter& w) {
       std::vector<std::string> header{"observer"};
@@ -338,6 +424,7 @@ int run_all_pairs(const LosCliOptions& opt) {
   }
   const Summary summary{result.pairs, result.traced, result.rays, result.visible, seconds_since(start)};
   progress.finish();
+  if (!dist::root()) return 0;
   std::optional<VerifyReport> verified;
   if (opt.verify > 0) {
     const std::size_t nt = targets.positions.size();

@@ -18,6 +18,7 @@
 // Everything that can be refused is refused before the mesh is read and anything is traced.
 #include "command.hpp"
 #include "common.hpp"
+#include "distributed.hpp"
 
 #include <quadvis/csv.hpp>
 #include <quadvis/error.hpp>
@@ -100,6 +101,48 @@ void append_hex(std::string& out, std::span<const std::uint64_t> words, std::siz
   for (std::size_t d = digits; d-- > 0;) out += kHex[(words[d / 16] >> (4 * (d % 16))) & 0xF];
 }
 
+/// visibility() of every vertex, shared out between the ranks of a distributed run
+/// (distributed.hpp): rank 0 gets the whole result, the same as one process computes; the others
+/// an empty one.
+VisibilityResult traced_visibility(const Tracer& tracer, const Mesh& mesh, std::span<const Vec3f> viewpoints,
+                                   const VisibilityOptions& vis) {
+  if (!dist::distributed()) return visibility(tracer, mesh, viewpoints, vis);
+  const std::size_t n = mesh.vertex_count(), views = viewpoints.size();
+  VisibilityResult all;
+  all.view_count.assign(n, 0);
+  all.seen_vertices.assign(views, 0);
+  if (views <= kMaxVisibleArrays) all.visible.assign(views, std::vector<std::uint8_t>(n, 0));
+  std::uint64_t totals[4] = {0, 0, 0, 0};  // pairs, traced, rays, seen
+  dist::for_each_chunk(n, [&](std::size_t first, std::size_t count) {
+    VisibilityOptions share = vis;
+    share.progress = {};  // rank 0's bar shows the vertices handed out, over all ranks
+    share.first_vertex = first;
+    share.vertex_count = count;
+    const VisibilityResult part = visibility(tracer, mesh, viewpoints, share);
+    std::copy(part.view_count.begin(), part.view_count.end(), all.view_count.begin() + std::ptrdiff_t(first));
+    for (std::size_t k = 0; k < all.visible.size(); ++k)
+      std::copy(part.visible[k].begin(), part.visible[k].end(), all.visible[k].begin() + std::ptrdiff_t(first));
+    for (std::size_t k = 0; k < views; ++k) all.seen_vertices[k] += part.seen_vertices[k];
+    totals[0] += part.pairs;
+    totals[1] += part.traced;
+    totals[2] += part.rays;
+    totals[3] += part.seen;
+    if (vis.progress) vis.progress(first + count, n);
+  });
+  dist::sum(all.view_count);  // zero where another rank computed
+  for (std::vector<std::uint8_t>& v : all.visible) dist::merge(v);
+  dist::sum(all.seen_vertices);
+  dist::sum(totals);
+  if (!dist::root()) return {};
+  all.normals = vertex_normals(mesh, vis.normals);
+  all.epsilon = resolve_epsilon(vis.epsilon, mesh);
+  all.pairs = totals[0];
+  all.traced = totals[1];
+  all.rays = totals[2];
+  all.seen = totals[3];
+  return all;
+}
+
 int run_visibility(const VisibilityCliOptions& opt) {
   check_verify_count(opt.verify);
   if (extension_of(opt.output) != ".vtp")
@@ -108,6 +151,8 @@ int run_visibility(const VisibilityCliOptions& opt) {
   std::vector<fs::path> outputs{opt.output, viewpoints_out};
   if (!opt.mask.empty()) {
     if (extension_of(opt.mask) != ".csv") throw InputError(opt.mask + ": --mask writes CSV; give it a .csv name");
+    if (dist::distributed())
+      throw InputError("--mask is written vertex by vertex by one process, in bounded memory: run it without mpirun");
     outputs.push_back(opt.mask);
   }
   std::vector<fs::path> inputs{opt.mesh, opt.viewpoints};
@@ -132,13 +177,13 @@ int run_visibility(const VisibilityCliOptions& opt) {
   VisibilityOptions vis;
   vis.epsilon = opt.epsilon;
   vis.facing = !opt.no_facing;
-  Progress progress("visibility", opt.quiet);
+  Progress progress("visibility", opt.quiet || !dist::root());
   if (progress.enabled()) vis.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
   const auto start = std::chrono::steady_clock::now();
   VisibilityResult result;
   io::OutputGroup written_together;  // the mask, OUT.vtp and OUT_viewpoints.vtp replace the old ones together or not at all
   if (opt.mask.empty()) {
-    result = visibility(*scene.bvh, scene.mesh, viewpoints, vis);
+    result = traced_visibility(*scene.bvh, scene.mesh, viewpoints, vis);
   } else {
     io::write_csv(opt.mask, [&](io::CsvWriter& w) {
       w.comment(fmt::format("bit k of mask (hexadecimal, most significant digit first) set: viewpoint k "
@@ -158,6 +203,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
   }
   const double seconds = seconds_since(start);
   progress.finish();
+  if (!dist::root()) return 0;  // rank 0 writes what all ranks computed
   std::optional<VerifyReport> verified;
   if (opt.verify > 0) {
     // Pairs (viewpoint, vertex) at random, traced as visibility traces them: both halves,
@@ -191,6 +237,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
                      {"facing", !opt.no_facing},
                      {"epsilon", result.epsilon},
                      {"threads", limit.threads()},
+                     {"ranks", dist::size()},
                      {"load_seconds", scene.load_seconds},
                      {"build_seconds", scene.build_seconds},
                      {"seconds", seconds},

@@ -1,5 +1,6 @@
 // quadvis: visibility on triangle meshes with a quad-BVH ray tracer.
 #include "command.hpp"
+#include "distributed.hpp"
 #include "signals.hpp"
 
 #include <quadvis/error.hpp>
@@ -31,8 +32,20 @@ CLI::Option* add_threads_option(CLI::App& cmd, int& threads) {
 
 }  // namespace quadvis::cli
 
+namespace {
+
+/// The exit status of a failed run: this rank's message printed unless another rank's stands
+/// for it (distributed.hpp), then the end of the distributed run.
+int failed(int status, const char* message) {
+  if (quadvis::cli::dist::report_failure(status)) fmt::print(stderr, "quadvis: error: {}\n", message);
+  return quadvis::cli::dist::finish(status);
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using namespace quadvis;
+  cli::dist::init(argc, argv);  // under mpirun: this process is one rank of the run
   cli::install_interrupt_handlers();  // an interrupted run leaves no partial or temporary file
   CLI::App app{"quadvis: visibility on triangle meshes with a quad-BVH ray tracer"};
   app.set_version_flag("--version", std::string("quadvis ") + kVersion);
@@ -49,20 +62,21 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
-    fmt::print(stderr, "quadvis: error: {}\n", e.what());
-    return 2;
+    if (e.get_exit_code() == 0) {  // --help, --version: once, not once per rank
+      const int status = cli::dist::root() ? app.exit(e) : 0;
+      return cli::dist::finish(status);
+    }
+    return failed(2, e.what());
   }
   try {
-    return run ? run() : 2;
+    return cli::dist::finish(run ? run() : 2);
+  } catch (const cli::dist::PeerFailed& e) {
+    return cli::dist::finish(e.status);  // the failing rank says why
   } catch (const InputError& e) {
-    fmt::print(stderr, "quadvis: error: {}\n", e.what());
-    return 2;
+    return failed(2, e.what());
   } catch (const RunError& e) {
-    fmt::print(stderr, "quadvis: error: {}\n", e.what());
-    return 1;
+    return failed(1, e.what());
   } catch (const std::exception& e) {
-    fmt::print(stderr, "quadvis: error: {}\n", e.what());
-    return 1;
+    return failed(1, e.what());
   }
 }

@@ -55,6 +55,13 @@ Vec3f ao_direction(Vec3f normal, unsigned i, unsigned n, std::uint64_t seed, std
 /// is the same for any thread count.
 AoResult ambient_occlusion(const Tracer& tracer, const Mesh& mesh, const AoOptions& options);
 
+class AoRayGenerator;
+/// The AO of points [first, first + count) alone (a distributed run's share, see tools/quadvis/
+/// distributed.hpp): ao, bent_normals and normals hold `count` values, the very values
+/// ambient_occlusion gives those points; `rays` counts the share's rays. options.progress of the
+/// generator is called with the share's (rays done, rays total).
+AoResult ambient_occlusion(const Tracer& tracer, const AoRayGenerator& rays, std::size_t first, std::size_t count);
+
 /// The rays `ambient_occlusion` traces, point by point (vertex, or polygon with per_face):
 /// shared by the AO query, the benchmark and `check`, so all trace the very same rays.
 class AoRayGenerator {
@@ -71,6 +78,7 @@ public:
   void rays(std::size_t point, std::span<Ray> out) const;
   /// Ray `sample` of `point` alone: the same ray rays() writes at index `sample`.
   Ray ray(std::size_t point, unsigned sample) const;
+  const AoOptions& options() const { return options_; }
 
 private:
   struct Source {

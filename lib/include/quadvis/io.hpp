@@ -66,6 +66,17 @@ void write_vtp(const std::filesystem::path& path, const PolyData& data);
 /// Reads a .vtp back through VTK's reader (tests, and `render` of a result). Throws InputError.
 PolyData read_vtp(const std::filesystem::path& path);
 
+/// Piece `piece` of `pieces` of `whole` (polygons only): its polygons [k·P/n, (k+1)·P/n) and the
+/// points they use, with points [k·V/n, (k+1)·V/n) so that every point is in some piece, renumbered
+/// in index order; point and cell data cut to match, field data kept, and two arrays more that
+/// say where each came from: point data VertexId, cell data PolygonId (int32, index in `whole`).
+PolyData polydata_piece(const PolyData& whole, std::size_t piece, std::size_t pieces);
+/// The file of piece k of `pvtp`: OUT_k.vtp beside OUT.pvtp.
+std::filesystem::path piece_path(const std::filesystem::path& pvtp, std::size_t piece);
+/// Writes the .pvtp index (atomically) of `pieces` pieces at piece_path(path, k), whose arrays are
+/// those of `like` (any piece): ParaView opens it as one dataset.
+void write_pvtp(const std::filesystem::path& path, const PolyData& like, std::size_t pieces);
+
 /// Writes the mesh's points and original polygons as .ply, .obj or .off through OpenMesh,
 /// atomically (write_atomically). When `value` is given (one per vertex, in [0, 1]) it becomes
 /// the grey vertex colour, and in PLY also a float vertex property named `value_name`, so DCC

@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <span>
 #include <vector>
@@ -26,6 +27,11 @@ struct VisibilityOptions {
   bool facing = true;
   NormalSource normals = NormalSource::automatic;
   ProgressFn progress;  ///< optional; (pairs done, pairs total)
+  /// Only vertices [first_vertex, first_vertex + vertex_count) (clamped to the mesh), a share of
+  /// a distributed run: the per-vertex arrays of the result then hold those vertices only (index
+  /// v − first_vertex), the per-viewpoint counts and the totals count their pairs only.
+  std::size_t first_vertex = 0;
+  std::size_t vertex_count = std::numeric_limits<std::size_t>::max();
 };
 
 /// The visibility bits of `count` consecutive vertices from `first`: viewpoint k sees vertex
@@ -44,7 +50,7 @@ struct VisibilityBlock {
 using VisibilityBlockFn = std::function<void(const VisibilityBlock& block)>;
 
 struct VisibilityResult {
-  std::vector<std::int32_t> view_count;            ///< per vertex: viewpoints that see it
+  std::vector<std::int32_t> view_count;            ///< per vertex (of the options' range): viewpoints that see it
   std::vector<std::vector<std::uint8_t>> visible;  ///< [k][v] = 1 when viewpoint k sees vertex v; only for ≤ kMaxVisibleArrays viewpoints, else empty
   std::vector<std::int32_t> seen_vertices;         ///< per viewpoint: vertices it sees
   std::vector<Vec3f> normals;                      ///< the vertex normals used for the facing test

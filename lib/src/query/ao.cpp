@@ -126,16 +126,20 @@ void AoRayGenerator::rays(std::size_t point, std::span<Ray> out) const {
 
 AoResult ambient_occlusion(const Tracer& tracer, const Mesh& mesh, const AoOptions& opt) {
   const AoRayGenerator gen(mesh, opt);
+  return ambient_occlusion(tracer, gen, 0, gen.points());
+}
+
+AoResult ambient_occlusion(const Tracer& tracer, const AoRayGenerator& gen, std::size_t first, std::size_t count) {
+  const AoOptions& opt = gen.options();
   AoResult result;
-  result.normals = gen.normals();
-  const std::size_t n = gen.points();
-  result.ao.assign(n, 1.0f);
+  result.normals.assign(gen.normals().begin() + std::ptrdiff_t(first), gen.normals().begin() + std::ptrdiff_t(first + count));
+  result.ao.assign(count, 1.0f);
   if (opt.bent_normals) result.bent_normals = result.normals;
   std::uint64_t casting = 0;
-  for (std::size_t p = 0; p < n; ++p) casting += gen.casts_rays(p);
+  for (std::size_t p = first; p < first + count; ++p) casting += gen.casts_rays(p);
   const std::uint64_t total = casting * opt.samples;
   std::atomic<std::uint64_t> done{0};
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& range) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(first, first + count, 64), [&](const tbb::blocked_range<std::size_t>& range) {
     std::vector<Ray> rays(opt.samples);
     std::vector<std::uint8_t> occluded(opt.samples);
     for (std::size_t p = range.begin(); p < range.end(); ++p) {
@@ -150,10 +154,10 @@ AoResult ambient_occlusion(const Tracer& tracer, const Mesh& mesh, const AoOptio
         bent = bent + to_double(rays[i].dir);
       }
       // Cosine-weighted directions: the estimator of (1/pi) * integral of V cos is the open fraction.
-      result.ao[p] = float(double(open) / double(opt.samples));
+      result.ao[p - first] = float(double(open) / double(opt.samples));
       if (opt.bent_normals) {
         const double l = length(bent);
-        if (l > 0) result.bent_normals[p] = {float(bent.x / l), float(bent.y / l), float(bent.z / l)};
+        if (l > 0) result.bent_normals[p - first] = {float(bent.x / l), float(bent.y / l), float(bent.z / l)};
       }
     }
     std::uint64_t chunk = 0;

@@ -24,7 +24,9 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
   VisibilityResult result;
   result.epsilon = resolve_epsilon(options.epsilon, mesh);
   result.normals = vertex_normals(mesh, options.normals);
-  const std::size_t n_vertices = mesh.vertex_count(), n_views = viewpoints.size();
+  const std::size_t begin = std::min(options.first_vertex, mesh.vertex_count());
+  const std::size_t end = begin + std::min(options.vertex_count, mesh.vertex_count() - begin);
+  const std::size_t n_vertices = end - begin, n_views = viewpoints.size();
   result.view_count.assign(n_vertices, 0);
   result.seen_vertices.assign(n_views, 0);
   if (n_views <= kMaxVisibleArrays) result.visible.assign(n_views, std::vector<std::uint8_t>(n_vertices, 0));
@@ -38,8 +40,8 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
   std::vector<std::uint64_t> bits;
   std::atomic<std::uint64_t> traced{0}, rays_traced{0}, done{0};
 
-  for (std::size_t first = 0; first < n_vertices; first += block_vertices) {
-    const std::size_t count = std::min(block_vertices, n_vertices - first);
+  for (std::size_t first = begin; first < end; first += block_vertices) {
+    const std::size_t count = std::min(block_vertices, end - first);
     bits.assign(count * words, 0);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, count, grain), [&](const tbb::blocked_range<std::size_t>& range) {
       std::array<Ray, kBatch> rays, start_rays;
@@ -94,7 +96,7 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
           if (n == kBatch) flush();
         }
         flush();
-        result.view_count[v] = seen_by;
+        result.view_count[v - begin] = seen_by;
       }
       const std::uint64_t pairs = std::uint64_t(range.size()) * n_views;
       const std::uint64_t now = done.fetch_add(pairs) + pairs;
@@ -107,9 +109,9 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
         for (std::uint64_t word = bits[i * words + w]; word; word &= word - 1) {
           const std::size_t k = w * 64 + std::size_t(std::countr_zero(word));
           ++result.seen_vertices[k];
-          if (!result.visible.empty()) result.visible[k][v] = 1;
+          if (!result.visible.empty()) result.visible[k][v - begin] = 1;
         }
-      result.seen += std::uint64_t(result.view_count[v]);
+      result.seen += std::uint64_t(result.view_count[v - begin]);
     }
     if (on_block) on_block({first, count, words, std::span<const std::uint64_t>(bits)});
   }
