@@ -149,6 +149,40 @@ TEST(ParaView, OpensAnAoResultWithItsArraysAndShowsIt) {
   EXPECT_GT(colours, 100u) << "coloured by a varying array, shaded";
 }
 
+TEST(ParaView, OpensThePiecesOfADistributedRunAsOneDataset) {
+  // The pieces and index `mpirun -n 3 quadvis ao … -o ao.pvtp` writes (io::polydata_piece,
+  // io::write_pvtp, as tools/quadvis/cmd_ao.cpp calls them), made here from a one-process result.
+  TempDir dir;
+  const auto r = run_quadvis({"ao", test::data_file("city_block.off").string(), "-o", "ao.vtp", "--samples", "16",
+                              "--quiet"},
+                             dir.path());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const io::PolyData whole = io::read_vtp(dir / "ao.vtp");
+  std::size_t points = 0;
+  io::PolyData piece;
+  for (std::size_t k = 0; k < 3; ++k) {
+    piece = io::polydata_piece(whole, k, 3);
+    points += piece.points.size();
+    io::write_vtp(io::piece_path(dir / "ao.pvtp", k), piece);
+  }
+  io::write_pvtp(dir / "ao.pvtp", piece, 3);
+  const Shown s = show(dir, "ao.pvtp", {"--array", "AmbientOcclusion"});
+  ASSERT_EQ(s.status, 0) << s.err;
+  EXPECT_EQ(s.info["points"], points);  // the pieces' shared boundary points, once per piece
+  EXPECT_EQ(s.info["polys"], whole.polys.size());
+  const nlohmann::json& pd = s.info["point_data"];
+  expect_array(pd, "AmbientOcclusion", "float32", 1, points);
+  expect_array(pd, "VertexId", "int32", 1, points);
+  expect_array(s.info["cell_data"], "PolygonId", "int32", 1, whole.polys.size());
+  const auto& ao = std::get<std::vector<float>>(whole.point_data[0].values);
+  EXPECT_EQ(range_of(pd, "AmbientOcclusion"),
+            (std::pair<double, double>{*std::min_element(ao.begin(), ao.end()), *std::max_element(ao.begin(), ao.end())}));
+  EXPECT_EQ(range_of(pd, "VertexId"), (std::pair<double, double>{0.0, double(whole.points.size() - 1)}));
+  const auto [drawn, colours] = coverage(s.shot);
+  EXPECT_GT(drawn, 0.15);
+  EXPECT_GT(colours, 100u);
+}
+
 TEST(ParaView, OpensALineOfSightResultWithVisibleAndHitArraysAndShowsTheLines) {
   TempDir dir;
   // Over the city (visible), through the tallest towers (blocked), along a street at ground level.

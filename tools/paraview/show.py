@@ -4,7 +4,7 @@ Run with ParaView's own Python (pvbatch or pvpython), under xvfb-run when there 
 
     xvfb-run -a pvbatch tools/paraview/show.py OUT.vtp --array AmbientOcclusion -o shot.png
 
-On Debian 12 with libvtk9-dev installed, ParaView's Python modules come from python3-paraview
+(OUT.pvtp, the pieces of a distributed run, opens as one dataset the same way.) On Debian 12 with libvtk9-dev installed, ParaView's Python modules come from python3-paraview
 unpacked beside it (tools/install_deps.sh puts them in /opt/quadvis/python3-paraview):
 
     PYTHONPATH=/opt/quadvis/python3-paraview/usr/lib/python3/dist-packages \\
@@ -99,7 +99,11 @@ def main():
     from paraview import servermanager
     from paraview import simple
 
-    reader = simple.XMLPolyDataReader(FileName=[os.path.abspath(args.file)])
+    # .pvtp: the index of a distributed run's pieces, read as one dataset.
+    if args.file.endswith(".pvtp"):
+        reader = simple.OpenDataFile(os.path.abspath(args.file))
+    else:
+        reader = simple.XMLPolyDataReader(FileName=[os.path.abspath(args.file)])
     reader.UpdatePipeline()
     data = servermanager.Fetch(reader)
     if data is None or data.GetNumberOfPoints() == 0:

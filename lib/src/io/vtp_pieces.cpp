@@ -3,8 +3,6 @@
 #include <quadvis/error.hpp>
 #include <quadvis/io.hpp>
 
-#include <fmt/core.h>
-
 #include <algorithm>
 #include <fstream>
 #include <string>
@@ -103,17 +101,17 @@ void write_pvtp(const std::filesystem::path& path, const PolyData& like, std::si
       "<VTKFile type=\"PPolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n"
       "  <PPolyData GhostLevel=\"0\">\n";
   const auto arrays = [&](const char* tag, const std::vector<DataArray>& list) {
-    xml += fmt::format("    <{}>\n", tag);
+    xml += std::string("    <") + tag + ">\n";
     for (const DataArray& a : list)
-      xml += fmt::format("      <PDataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\"/>\n", vtk_type(a),
-                         xml_escaped(a.name), a.components);
-    xml += fmt::format("    </{}>\n", tag);
+      xml += std::string("      <PDataArray type=\"") + vtk_type(a) + "\" Name=\"" + xml_escaped(a.name) +
+             "\" NumberOfComponents=\"" + std::to_string(a.components) + "\"/>\n";
+    xml += std::string("    </") + tag + ">\n";
   };
   arrays("PPointData", like.point_data);
   arrays("PCellData", like.cell_data);
   xml += "    <PPoints>\n      <PDataArray type=\"Float32\" Name=\"Points\" NumberOfComponents=\"3\"/>\n    </PPoints>\n";
   for (std::size_t k = 0; k < pieces; ++k)
-    xml += fmt::format("    <Piece Source=\"{}\"/>\n", xml_escaped(piece_path(path, k).filename().string()));
+    xml += "    <Piece Source=\"" + xml_escaped(piece_path(path, k).filename().string()) + "\"/>\n";
   xml += "  </PPolyData>\n</VTKFile>\n";
   write_atomically(path, [&](const std::filesystem::path& tmp) {
     std::ofstream f(tmp, std::ios::binary);
