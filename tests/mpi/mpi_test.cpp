@@ -205,6 +205,17 @@ TEST(MpiRun, JsonIsRankZerosAndSaysHowManyRanks) {
   EXPECT_EQ(j.at("ranks"), 2);
   EXPECT_GT(j.at("build_seconds").get<double>(), 0.0);
   EXPECT_EQ(j.at("rays").get<std::uint64_t>(), j.at("points").get<std::uint64_t>() * 8u);
+  // Every rank's share of the work: the points add up, each rank took chunks.
+  const nlohmann::json& work = j.at("ranks_work");
+  ASSERT_EQ(work.size(), 2u);
+  std::uint64_t items = 0;
+  for (std::size_t r = 0; r < 2; ++r) {
+    EXPECT_EQ(work[r].at("rank"), r);
+    EXPECT_GE(work[r].at("busy_seconds").get<double>(), 0.0);
+    items += work[r].at("items").get<std::uint64_t>();
+  }
+  EXPECT_EQ(items, j.at("points").get<std::uint64_t>());
+  EXPECT_EQ(work[0].at("chunks").get<std::uint64_t>() + work[1].at("chunks").get<std::uint64_t>(), 32u);
 }
 
 TEST(MpiRun, BadInputGivesOneMessageAndTheExitStatus) {

@@ -163,7 +163,8 @@ void write_ao_csv(const fs::path& out, const AoOptions& ao, const AoResult& resu
 /// The AO of every point, shared out between the ranks of a distributed run (distributed.hpp):
 /// rank 0 (`everyone`: every rank) gets the whole result, bit for bit what one process computes;
 /// the others an empty one.
-AoResult traced_ao(const Tracer& tracer, const Mesh& mesh, const AoOptions& ao, bool everyone) {
+AoResult traced_ao(const Tracer& tracer, const Mesh& mesh, const AoOptions& ao, bool everyone,
+                   std::vector<dist::Share>& shares) {
   if (!dist::distributed()) return ambient_occlusion(tracer, mesh, ao);
   AoOptions share = ao;
   share.progress = {};  // rank 0's bar shows the points handed out, over all ranks
@@ -171,7 +172,7 @@ AoResult traced_ao(const Tracer& tracer, const Mesh& mesh, const AoOptions& ao, 
   const std::size_t n = gen.points(), words = ao.bent_normals ? 4 : 1;
   std::vector<std::uint32_t> bits(n * words, 0);
   std::uint64_t rays = 0;
-  dist::for_each_chunk(n, [&](std::size_t first, std::size_t count) {
+  shares = dist::for_each_chunk(n, [&](std::size_t first, std::size_t count) {
     const AoResult part = ambient_occlusion(tracer, gen, first, count);
     for (std::size_t i = 0; i < count; ++i) {
       std::uint32_t* out = &bits[(first + i) * words];
@@ -229,7 +230,8 @@ int run_ao(const AoCliOptions& opt) {
   Progress progress("ao", opt.quiet || !dist::root());
   if (progress.enabled()) ao.progress = [&progress](std::uint64_t done, std::uint64_t total) { progress.update(done, total); };
   const auto trace_start = std::chrono::steady_clock::now();
-  const AoResult result = traced_ao(*scene.bvh, scene.mesh, ao, format == OutputFormat::pvtp);
+  std::vector<dist::Share> shares;
+  const AoResult result = traced_ao(*scene.bvh, scene.mesh, ao, format == OutputFormat::pvtp, shares);
   const double trace_seconds = seconds_since(trace_start);
   progress.finish();
   if (format == OutputFormat::pvtp) write_pieces(opt.output, ao_polydata(scene.mesh, ao, opt.max_distance, result));
@@ -286,6 +288,7 @@ int run_ao(const AoCliOptions& opt) {
     };
     nlohmann::json out = j;
     add_bvh_json(out, scene);
+    if (dist::distributed()) out["ranks_work"] = dist::shares_json(shares);
     if (verified) out["verify"] = verify_json(*verified);
     fmt::print("{}\n", out.dump(2));
   } else if (!opt.quiet) {

@@ -248,7 +248,8 @@ void report(const LosCliOptions& opt, const Scene& scene, const ThreadLimit& lim
 
 /// line_of_sight of every segment, shared out between the ranks of a distributed run
 /// (distributed.hpp): rank 0 gets every answer, bit for bit what one process computes.
-LosResult traced_los(const Tracer& tracer, const Mesh& mesh, std::span<const Segment> segments, const LosOptions& los) {
+LosResult traced_los(const Tracer& tracer, const Mesh& mesh, std::span<const Segment> segments, const LosOptions& los,
+                     std::vector<dist::Share>& shares) {
   if (!dist::distributed()) return line_of_sight(tracer, mesh, segments, los);
   LosOptions share = los;
   share.progress = {};  // rank 0's bar shows the segments handed out, over all ranks
@@ -256,7 +257,7 @@ LosResult traced_los(const Tracer& tracer, const Mesh& mesh, std::span<const Seg
   constexpr std::size_t kWords = 6;  // answered (1 visible, 2 blocked), distance, point x y z, triangle
   std::vector<std::uint32_t> bits(n * kWords, 0);
   std::uint64_t totals[3] = {0, 0, 0};  // traced, rays, visible
-  dist::for_each_chunk(n, [&](std::size_t first, std::size_t count) {
+  shares = dist::for_each_chunk(n, [&](std::size_t first, std::size_t count) {
     const LosResult part = line_of_sight(tracer, mesh, segments.subspan(first, count), share);
     for (std::size_t i = 0; i < count; ++i) {
       const LosAnswer& a = part.answers[i];
@@ -295,7 +296,8 @@ LosResult traced_los(const Tracer& tracer, const Mesh& mesh, std::span<const Seg
 
 /// all_pairs_line_of_sight (without rows) of every observer, shared out between the ranks.
 AllPairsResult traced_all_pairs(const Tracer& tracer, const Mesh& mesh, std::span<const Vec3f> observers,
-                                std::span<const Vec3f> targets, const LosOptions& los) {
+                                std::span<const Vec3f> targets, const LosOptions& los,
+                                std::vector<dist::Share>& shares) {
   if (!dist::distributed()) return all_pairs_line_of_sight(tracer, mesh, observers, targets, los);
   LosOptions share = los;
   share.progress = {};
@@ -303,7 +305,7 @@ AllPairsResult traced_all_pairs(const Tracer& tracer, const Mesh& mesh, std::spa
   all.sees.assign(observers.size(), 0);
   all.seen_by.assign(targets.size(), 0);
   std::uint64_t totals[4] = {0, 0, 0, 0};  // pairs, traced, rays, visible
-  dist::for_each_chunk(observers.size(), [&](std::size_t first, std::size_t count) {
+  shares = dist::for_each_chunk(observers.size(), [&](std::size_t first, std::size_t count) {
     const AllPairsResult part = all_pairs_line_of_sight(tracer, mesh, observers.subspan(first, count), targets, share);
     std::copy(part.sees.begin(), part.sees.end(), all.sees.begin() + std::ptrdiff_t(first));
     for (std::size_t t = 0; t < targets.size(); ++t) all.seen_by[t] += part.seen_by[t];
@@ -353,7 +355,8 @@ int run_pairs(const LosCliOptions& opt) {
   Progress progress("los", opt.quiet || !dist::root());
   if (progress.enabled()) los.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
   const auto start = std::chrono::steady_clock::now();
-  const LosResult result = traced_los(*scene.bvh, scene.mesh, segments, los);
+  std::vector<dist::Share> shares;
+  const LosResult result = traced_los(*scene.bvh, scene.mesh, segments, los, shares);
   const Summary summary{segments.size(), result.traced, result.rays, result.visible, seconds_since(start)};
   progress.finish();
   if (!dist::root()) return 0;  // rank 0 writes what all ranks computed
@@ -371,6 +374,7 @@ int run_pairs(const LosCliOptions& opt) {
   if (ext == ".csv") write_pairs_csv(opt.output, table, scene.mesh, result);
   else write_pairs_vtp(opt.output, opt, segments, scene.mesh, result);
   written_together.commit();
+  if (dist::distributed()) extra["ranks_work"] = dist::shares_json(shares);
   report(opt, scene, limit, result.epsilon, summary, extra);
   return 0;
 }
@@ -402,9 +406,10 @@ int run_all_pairs(const LosCliOptions& opt) {
   if (progress.enabled()) los.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
   const auto start = std::chrono::steady_clock::now();
   AllPairsResult result;
+  std::vector<dist::Share> shares;
   io::OutputGroup written_together;  // the matrix and OUT replace the old ones together or not at all
   if (opt.matrix.empty()) {
-    result = traced_all_pairs(*scene.bvh, scene.mesh, observers.positions, targets.positions, los);
+    result = traced_all_pairs(*scene.bvh, scene.mesh, observers.positions, targets.positions, los, shares);
   } else {
     io::write_csv(opt.matrix, [&](io::CsvWriter& w) {
       std::vector<std::string> header{"observer"};
@@ -443,6 +448,7 @@ int run_all_pairs(const LosCliOptions& opt) {
   nlohmann::json extra{{"observers", observers.positions.size()}, {"targets", targets.positions.size()}};
   if (!opt.matrix.empty()) extra["matrix"] = opt.matrix;
   if (verified) extra["verify"] = verify_json(*verified);
+  if (dist::distributed()) extra["ranks_work"] = dist::shares_json(shares);
   report(opt, scene, limit, result.epsilon, summary, extra);
   return 0;
 }

@@ -105,7 +105,7 @@ void append_hex(std::string& out, std::span<const std::uint64_t> words, std::siz
 /// (distributed.hpp): rank 0 gets the whole result, the same as one process computes; the others
 /// an empty one.
 VisibilityResult traced_visibility(const Tracer& tracer, const Mesh& mesh, std::span<const Vec3f> viewpoints,
-                                   const VisibilityOptions& vis) {
+                                   const VisibilityOptions& vis, std::vector<dist::Share>& shares) {
   if (!dist::distributed()) return visibility(tracer, mesh, viewpoints, vis);
   const std::size_t n = mesh.vertex_count(), views = viewpoints.size();
   VisibilityResult all;
@@ -113,7 +113,7 @@ VisibilityResult traced_visibility(const Tracer& tracer, const Mesh& mesh, std::
   all.seen_vertices.assign(views, 0);
   if (views <= kMaxVisibleArrays) all.visible.assign(views, std::vector<std::uint8_t>(n, 0));
   std::uint64_t totals[4] = {0, 0, 0, 0};  // pairs, traced, rays, seen
-  dist::for_each_chunk(n, [&](std::size_t first, std::size_t count) {
+  shares = dist::for_each_chunk(n, [&](std::size_t first, std::size_t count) {
     VisibilityOptions share = vis;
     share.progress = {};  // rank 0's bar shows the vertices handed out, over all ranks
     share.first_vertex = first;
@@ -181,9 +181,10 @@ int run_visibility(const VisibilityCliOptions& opt) {
   if (progress.enabled()) vis.progress = [&progress](std::uint64_t d, std::uint64_t t) { progress.update(d, t); };
   const auto start = std::chrono::steady_clock::now();
   VisibilityResult result;
+  std::vector<dist::Share> shares;
   io::OutputGroup written_together;  // the mask, OUT.vtp and OUT_viewpoints.vtp replace the old ones together or not at all
   if (opt.mask.empty()) {
-    result = traced_visibility(*scene.bvh, scene.mesh, viewpoints, vis);
+    result = traced_visibility(*scene.bvh, scene.mesh, viewpoints, vis, shares);
   } else {
     io::write_csv(opt.mask, [&](io::CsvWriter& w) {
       w.comment(fmt::format("bit k of mask (hexadecimal, most significant digit first) set: viewpoint k "
@@ -244,6 +245,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
                      {"mrays_per_second", mrays}};
     if (!opt.mask.empty()) j["mask"] = opt.mask;
     add_bvh_json(j, scene);
+    if (dist::distributed()) j["ranks_work"] = dist::shares_json(shares);
     if (verified) j["verify"] = verify_json(*verified);
     fmt::print("{}\n", j.dump(2));
   } else if (!opt.quiet) {

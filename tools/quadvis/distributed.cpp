@@ -139,10 +139,18 @@ std::unique_ptr<Qbvh> rank_tree(const Mesh& mesh, double& build_seconds) {
   return tree;
 }
 
-void for_each_chunk(std::size_t items, const std::function<void(std::size_t, std::size_t)>& work) {
+std::vector<Share> for_each_chunk(std::size_t items, const std::function<void(std::size_t, std::size_t)>& work) {
+  Share mine;
+  const auto timed = [&](std::size_t first, std::size_t count) {
+    const auto t = std::chrono::steady_clock::now();
+    work(first, count);
+    mine.busy_seconds += seconds_since(t);
+    mine.items += count;
+    ++mine.chunks;
+  };
   if (!distributed()) {
-    if (items) work(0, items);
-    return;
+    if (items) timed(0, items);
+    return {mine};
   }
 #ifdef QUADVIS_HAVE_MPI
   // About 16 chunks per rank: enough for the fast ones to take over the slow ones' share, few
@@ -165,7 +173,7 @@ void for_each_chunk(std::size_t items, const std::function<void(std::size_t, std
       MPI_Win_flush(0, win);
       if (chunk >= chunks) break;
       const std::size_t first = std::size_t(chunk) * per;
-      work(first, std::min(per, items - first));
+      timed(first, std::min(per, items - first));
     }
   } catch (...) {
     MPI_Win_unlock_all(win);
@@ -174,7 +182,25 @@ void for_each_chunk(std::size_t items, const std::function<void(std::size_t, std
   MPI_Win_unlock_all(win);
   checkpoint();
   MPI_Win_free(&win);
+  const double sent[3] = {double(mine.chunks), double(mine.items), mine.busy_seconds};
+  std::vector<double> got(g_rank == 0 ? 3 * std::size_t(g_size) : 0);
+  MPI_Gather(sent, 3, MPI_DOUBLE, got.data(), 3, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+  if (g_rank != 0) return {mine};
+  std::vector<Share> all(static_cast<std::size_t>(g_size));
+  for (std::size_t r = 0; r < all.size(); ++r)
+    all[r] = {std::uint64_t(got[3 * r]), std::uint64_t(got[3 * r + 1]), got[3 * r + 2]};
+  return all;
+#else
+  return {mine};
 #endif
+}
+
+nlohmann::json shares_json(const std::vector<Share>& shares) {
+  nlohmann::json out = nlohmann::json::array();
+  for (std::size_t r = 0; r < shares.size(); ++r)
+    out.push_back({{"rank", r}, {"chunks", shares[r].chunks}, {"items", shares[r].items},
+                   {"busy_seconds", shares[r].busy_seconds}});
+  return out;
 }
 
 void merge(std::span<std::uint32_t> data, bool everyone) {

@@ -23,12 +23,15 @@
 #include <quadvis/bvh.hpp>
 #include <quadvis/mesh.hpp>
 
+#include <nlohmann/json.hpp>
+
 #include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <memory>
 #include <span>
 #include <string>
+#include <vector>
 
 namespace quadvis::cli::dist {
 
@@ -56,9 +59,18 @@ void checkpoint();
 /// The tree for `mesh`, built by each rank for itself (see above), then a checkpoint.
 std::unique_ptr<Qbvh> rank_tree(const Mesh& mesh, double& build_seconds);
 
+/// What one rank did in for_each_chunk.
+struct Share {
+  std::uint64_t chunks = 0, items = 0;
+  double busy_seconds = 0;  ///< in work()
+};
 /// work(first, count) over chunks of [0, items), each chunk on exactly one rank, handed out on
-/// demand. One rank: a single call work(0, items).
-void for_each_chunk(std::size_t items, const std::function<void(std::size_t first, std::size_t count)>& work);
+/// demand. One rank: a single call work(0, items). Returns every rank's share on rank 0 (in rank
+/// order; the others get their own only): the measure of how well the split followed the cost.
+std::vector<Share> for_each_chunk(std::size_t items, const std::function<void(std::size_t first, std::size_t count)>& work);
+
+/// The shares as JSON: [{"rank", "chunks", "items", "busy_seconds"}, …] (the commands' --json "ranks_work").
+nlohmann::json shares_json(const std::vector<Share>& shares);
 
 /// Bitwise OR of `data` across ranks, into rank 0's copy (`everyone`: into every rank's). Each
 /// slot is written by one rank and zero on the others, so the OR is that rank's value, bit for bit.
