@@ -292,9 +292,9 @@ int run_ao(const AoCliOptions& opt) {
     if (verified) out["verify"] = verify_json(*verified);
     fmt::print("{}\n", out.dump(2));
   } else if (!opt.quiet) {
-    fmt::print("{}: {} {} x {} samples = {} rays in {:.3f} s ({:.2f} Mrays/s, {} threads; {})\n", opt.mesh,
+    fmt::print("{}: {} {} x {} samples = {} rays in {:.3f} s ({:.2f} Mrays/s, {}; {})\n", opt.mesh,
                result.ao.size(), ao.per_face ? "faces" : "vertices", ao.samples, result.rays, trace_seconds, mrays,
-               limit.threads(), tree_text(scene));
+               dist::workers_text(limit.threads()), tree_text(scene));
     fmt::print("mean AO {:.4f}, written to {}\n", mean_ao, opt.output);
     if (verified) fmt::print("{}\n", verify_text(*verified));
   }

@@ -239,8 +239,8 @@ void report(const LosCliOptions& opt, const Scene& scene, const ThreadLimit& lim
     add_bvh_json(j, scene);
     fmt::print("{}\n", j.dump(2));
   } else if (!opt.quiet) {
-    fmt::print("{}: {} segments, {} visible ({:.2f}%), {} rays traced in {:.3f} s ({:.2f} Mrays/s, {} threads; {})\n",
-               opt.mesh, s.segments, s.visible, 100.0 * fraction, s.rays, s.seconds, mrays, limit.threads(),
+    fmt::print("{}: {} segments, {} visible ({:.2f}%), {} rays traced in {:.3f} s ({:.2f} Mrays/s, {}; {})\n",
+               opt.mesh, s.segments, s.visible, 100.0 * fraction, s.rays, s.seconds, mrays, dist::workers_text(limit.threads()),
                tree_text(scene));
     fmt::print("written to {}\n", opt.output);
   }

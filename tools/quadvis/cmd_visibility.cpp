@@ -250,9 +250,9 @@ int run_visibility(const VisibilityCliOptions& opt) {
     fmt::print("{}\n", j.dump(2));
   } else if (!opt.quiet) {
     fmt::print("{}: {} vertices x {} viewpoints, {} pairs seen ({:.2f}%), {} rays traced in {:.3f} s "
-               "({:.2f} Mrays/s, {} threads; {})\n",
+               "({:.2f} Mrays/s, {}; {})\n",
                opt.mesh, scene.mesh.vertex_count(), viewpoints.size(), result.seen, 100.0 * fraction, result.rays,
-               seconds, mrays, limit.threads(), tree_text(scene));
+               seconds, mrays, dist::workers_text(limit.threads()), tree_text(scene));
     fmt::print("written to {} and {}\n", opt.output, viewpoints_out.string());
     if (verified) fmt::print("{}\n", verify_text(*verified));
   }

@@ -101,6 +101,11 @@ void init(int& argc, char**& argv) {
 }
 
 int rank() { return g_rank; }
+
+std::string workers_text(int threads) {
+  const std::string t = std::to_string(threads) + (threads == 1 ? " thread" : " threads");
+  return distributed() ? std::to_string(g_size) + " ranks x " + t : t;
+}
 int size() { return g_size; }
 
 void checkpoint() {

@@ -49,6 +49,9 @@ int size();
 inline bool root() { return rank() == 0; }
 inline bool distributed() { return size() > 1; }
 
+/// "2 threads", or under mpirun "3 ranks x 2 threads" (each rank's): for the commands' summaries.
+std::string workers_text(int threads_per_rank);
+
 /// Thrown on the ranks that did not fail when another did; main exits with `status`, silently.
 struct PeerFailed {
   int status;
