@@ -8,3 +8,6 @@ quadvis_add_test(import_test
   import_real_mesh_test.cpp
   diagnose_test.cpp)
 target_link_libraries(import_test PRIVATE OpenMeshCore)
+
+# The memory estimate and the before-reading check of read_mesh (memory.hpp).
+quadvis_add_test(memory_estimate_test memory_estimate_test.cpp)

@@ -43,7 +43,8 @@ struct Backend {
   std::string name;
   std::unique_ptr<Tracer> tracer;
   double build_ms = 0;
-  double bytes_per_triangle = -1;
+  double bytes_per_triangle = -1;  ///< the tracer's own structure (see run_bench's table note)
+  double bytes_per_triangle_with_mesh = -1;  ///< and the Mesh's arrays, per mesh triangle
   long long inner_nodes = -1, max_depth = -1;
   std::size_t ray_limit = 0;  // 0: all rays
   // Occluded through a different entry point (Embree's packets); empty: tracer->occluded.
@@ -113,6 +114,12 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
                                    std::vector<std::string>& notes) {
   (void)notes;  // only written when Embree is absent
   std::vector<Backend> out;
+  // A tracer's bytes and the Mesh's (mesh_bytes: positions, triangles, triangle → polygon, the
+  // polygons, normals), per triangle of the mesh: what a run holds to trace it.
+  const double mesh_b = double(mesh_bytes(mesh));
+  const auto with_mesh = [&](std::size_t tracer_bytes) {
+    return (double(tracer_bytes) + mesh_b) / double(std::max<std::size_t>(1, mesh.triangle_count()));
+  };
   std::stringstream ss(list);
   std::string name;
   while (std::getline(ss, name, ',')) {
@@ -123,6 +130,7 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
         auto q = Qbvh::build(mesh, {}, isa);
         b.build_ms = q->stats().build_ms;
         b.bytes_per_triangle = q->stats().bytes_per_triangle();
+        b.bytes_per_triangle_with_mesh = with_mesh(q->stats().node_bytes + q->stats().triangle_bytes);
         b.inner_nodes = (long long)q->stats().inner_nodes;
         b.max_depth = (long long)q->stats().max_leaf_depth;
         b.tracer = std::move(q);
@@ -134,6 +142,7 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
       auto t = Bvh2::build(mesh);
       b.build_ms = t->stats().build_ms;
       b.bytes_per_triangle = t->stats().bytes_per_triangle();
+      b.bytes_per_triangle_with_mesh = with_mesh(t->stats().node_bytes + t->stats().triangle_bytes);
       b.inner_nodes = (long long)t->stats().inner_nodes;
       b.max_depth = (long long)t->stats().max_leaf_depth;
       b.tracer = std::move(t);
@@ -154,6 +163,7 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
         b.name = width == 1 ? "embree" : fmt::format("embree-packet{}", width);
         b.build_ms = e->build_ms();
         b.bytes_per_triangle = double(e->memory_bytes()) / double(std::max<std::size_t>(1, mesh.triangle_count()));
+        b.bytes_per_triangle_with_mesh = with_mesh(e->memory_bytes());
         // The packet variants share the one scene; only their occluded entry point differs.
         struct Shared final : Tracer {
           std::shared_ptr<bench::EmbreeTracer> e;
@@ -178,13 +188,33 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
   return out;
 }
 
+/// What the backends of --backends keep at once over one mesh, and the workloads' rays, for the
+/// memory check before the mesh is read (memory.hpp).
+JobTrees bench_trees(const BenchOptions& opt) {
+  JobTrees t;
+  t.qbvh_built = 0;
+  t.writes_mesh = false;
+  std::stringstream ss(opt.backends);
+  std::string name;
+  while (std::getline(ss, name, ',')) {
+    if (name == "qbvh") t.qbvh_built = unsigned(available_isas().size());
+    if (name == "bvh2") t.bvh2 = 1;
+    if (name == "cgal") t.cgal = true;
+    if (name == "embree") t.embree = true;
+  }
+  // AO and LOS rays, and per backend run the occlusion bytes and closest hits of each workload.
+  const std::uint64_t rays = std::uint64_t(opt.max_rays);
+  t.other_bytes = rays * (2 * sizeof(Ray) + 3 * (2 + sizeof(Hit)));
+  return t;
+}
+
 int run_bench(const BenchOptions& opt) {
   const ThreadLimit limit(opt.threads);
   nlohmann::json record{{"samples", opt.samples}, {"threads", limit.threads()}, {"repeat", opt.repeat},
                         {"meshes", nlohmann::json::array()}};
   int status = 0;
   for (const std::string& path : opt.meshes) {
-    const Mesh mesh = io::read_mesh(path);
+    const Mesh mesh = read_traceable_mesh(path, bench_trees(opt));
     std::vector<std::string> notes;
     std::vector<Backend> backends = make_backends(mesh, opt.backends, opt.cgal_rays, notes);
     const std::vector<Ray> ao = ao_workload(mesh, opt.samples, opt.max_rays);
@@ -194,7 +224,9 @@ int run_bench(const BenchOptions& opt) {
                  ao.size(), opt.samples, los.size(), limit.threads());
     for (const auto& n : notes) fmt::print("  note: {}\n", n);
 
-    nlohmann::json mesh_json{{"file", path}, {"triangles", mesh.triangle_count()}, {"ao_rays", ao.size()},
+    nlohmann::json mesh_json{{"file", path}, {"triangles", mesh.triangle_count()}, {"mesh_bytes", mesh_bytes(mesh)},
+                             {"mesh_bytes_per_triangle", double(mesh_bytes(mesh)) / double(std::max<std::size_t>(1, mesh.triangle_count()))},
+                             {"ao_rays", ao.size()},
                              {"los_rays", los.size()}, {"backends", nlohmann::json::array()}};
     // The reference answers: the first backend's (the quad-BVH's), compared ray by ray.
     std::vector<std::uint8_t> ref_ao_occ, ref_los_occ;
@@ -253,6 +285,7 @@ int run_bench(const BenchOptions& opt) {
                                        {"build_ms", b.build_ms},
                                        {"mtris_per_s", double(mesh.triangle_count()) / (b.build_ms * 1e3)},
                                        {"bytes_per_triangle", b.bytes_per_triangle},
+                                       {"bytes_per_triangle_with_mesh", b.bytes_per_triangle_with_mesh},
                                        {"inner_nodes", b.inner_nodes},
                                        {"max_leaf_depth", b.max_depth},
                                        {"ao_rays", n_ao},
@@ -273,14 +306,15 @@ int run_bench(const BenchOptions& opt) {
     for (const Row& r : rows)
       if (r.name == "embree") embree = &r;
     if (!opt.quiet) {
-      fmt::print("  {:<16}{:>9}{:>8}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>8}\n", "backend", "build ms",
-                 "B/tri", "nodes", "depth", "occ 1T", "occ NT", "hit 1T", "hit NT", "los 1T", "los NT", "vs embree");
+      fmt::print("  {:<16}{:>9}{:>8}{:>9}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>8}\n", "backend",
+                 "build ms", "B/tri", "+mesh", "nodes", "depth", "occ 1T", "occ NT", "hit 1T", "hit NT", "los 1T", "los NT", "vs embree");
       for (std::size_t i = 0; i < rows.size(); ++i) {
         const Row& r = rows[i];
         const Backend& b = backends[i];
         auto num = [](double v) { return v > 0 ? fmt::format("{:.2f}", v) : std::string("-"); };
-        fmt::print("  {:<16}{:>9.1f}{:>8}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>8}\n", r.name, b.build_ms,
-                   b.bytes_per_triangle >= 0 ? fmt::format("{:.1f}", b.bytes_per_triangle) : "-",
+        fmt::print("  {:<16}{:>9.1f}{:>8}{:>9}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>8}\n", r.name,
+                   b.build_ms, b.bytes_per_triangle >= 0 ? fmt::format("{:.1f}", b.bytes_per_triangle) : "-",
+                   b.bytes_per_triangle_with_mesh >= 0 ? fmt::format("{:.1f}", b.bytes_per_triangle_with_mesh) : "-",
                    b.inner_nodes >= 0 ? fmt::format("{}", b.inner_nodes) : "-",
                    b.max_depth >= 0 ? fmt::format("{}", b.max_depth) : "-", num(r.occ1), num(r.occn), num(r.hit1),
                    num(r.hitn), num(r.los1), num(r.losn),
@@ -291,6 +325,10 @@ int run_bench(const BenchOptions& opt) {
       fmt::print("  (Mrays/s, median of {}; occ = AO any-hit, hit = AO closest hit, los = segments; cgal on the first "
                  "{} rays of each workload)\n",
                  opt.repeat, opt.cgal_rays);
+      fmt::print("  (B/tri: the tracer's own structure per triangle: nodes and triangle blocks; Embree's BVH and "
+                 "triangle data from its memory monitor, without its vertex and index buffers. +mesh: that and the "
+                 "mesh's arrays, {:.1f} B/tri here, which every tracer needs beside it)\n",
+                 double(mesh_bytes(mesh)) / double(std::max<std::size_t>(1, mesh.triangle_count())));
     }
     record["meshes"].push_back(mesh_json);
   }

@@ -8,6 +8,7 @@
 #include <quadvis/bvh_file.hpp>
 #include <quadvis/error.hpp>
 #include <quadvis/io.hpp>
+#include <quadvis/memory.hpp>
 
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
@@ -25,8 +26,9 @@ struct InfoOptions {
   int threads = 0;
 };
 
-nlohmann::json stats_json(const BvhStats& s) {
-  return {{"build_ms", s.build_ms},
+/// `with_mesh`: bytes per triangle of the tree and the Mesh together (< 0: no mesh, left out).
+nlohmann::json stats_json(const BvhStats& s, double with_mesh = -1) {
+  nlohmann::json j{{"build_ms", s.build_ms},
           {"load_ms", s.load_ms},
           {"triangles", s.triangles},
           {"inner_nodes", s.inner_nodes},
@@ -38,6 +40,8 @@ nlohmann::json stats_json(const BvhStats& s) {
           {"node_bytes", s.node_bytes},
           {"triangle_bytes", s.triangle_bytes},
           {"bytes_per_triangle", s.bytes_per_triangle()}};
+  if (with_mesh >= 0) j["bytes_per_triangle_with_mesh"] = with_mesh;
+  return j;
 }
 
 /// `info FILE.qbvh`: the file's header and its tree's shape, without the mesh.
@@ -83,7 +87,20 @@ int run_info(const InfoOptions& opt) {
     if (!opt.bvh.empty()) throw InputError("--bvh is for a mesh; " + opt.mesh + " is a saved BVH itself");
     return run_info_qbvh(opt);
   }
-  const Mesh mesh = io::read_mesh(opt.mesh);
+  // Refused when the trees would not fit in memory (info builds both, and shows meshes of any scale).
+  JobTrees trees;
+  trees.qbvh_built = opt.bvh.empty() ? 1 : 0;
+  trees.qbvh_mapped = !opt.bvh.empty();
+  trees.bvh2 = 1;
+  trees.writes_mesh = false;
+  const Mesh mesh = read_mesh_within_memory(opt.mesh, trees);
+  // What a run holds to trace the mesh: the tree's nodes and triangle blocks and the Mesh's arrays
+  // (positions, triangles, triangle → polygon, polygon offsets and indices, normals), per triangle
+  // of the mesh (zero-area ones included: the Mesh keeps them).
+  const std::uint64_t mesh_b = mesh_bytes(mesh);
+  const auto with_mesh = [&](const BvhStats& s) {
+    return double(s.node_bytes + s.triangle_bytes + mesh_b) / double(std::max<std::size_t>(1, mesh.triangle_count()));
+  };
   const MeshDiagnostics& d = mesh.diagnostics;
   const Aabb box = bounds(mesh);
   const auto qbvh = opt.bvh.empty() ? Qbvh::build(mesh) : load_qbvh(mesh, opt.bvh);
@@ -110,7 +127,9 @@ int run_info(const InfoOptions& opt) {
           {"boundary_edges", d.boundary_edges},
           {"closed", d.closed()},
           {"components", d.components}}},
-        {"bvh", {{"qbvh", stats_json(qbvh->stats())}, {"bvh2", stats_json(bvh2->stats())}}},
+        {"mesh_bytes", mesh_b},
+        {"bvh", {{"qbvh", stats_json(qbvh->stats(), with_mesh(qbvh->stats()))},
+                 {"bvh2", stats_json(bvh2->stats(), with_mesh(bvh2->stats()))}}},
         {"bvh_file", opt.bvh.empty() ? nlohmann::json(nullptr) : nlohmann::json(opt.bvh)},
         {"kernels", isa_name(qbvh->isa())}};
     fmt::print("{}\n", j.dump(2));
@@ -155,6 +174,10 @@ int run_info(const InfoOptions& opt) {
   row("node bytes", fmt::format("{}", q.node_bytes), fmt::format("{}", b.node_bytes));
   row("triangle bytes", fmt::format("{}", q.triangle_bytes), fmt::format("{}", b.triangle_bytes));
   row("bytes per triangle", fmt::format("{:.1f}", q.bytes_per_triangle()), fmt::format("{:.1f}", b.bytes_per_triangle()));
+  row("mesh bytes", fmt::format("{}", mesh_b), fmt::format("{}", mesh_b));
+  row("B/tri with mesh", fmt::format("{:.1f}", with_mesh(q)), fmt::format("{:.1f}", with_mesh(b)));
+  fmt::print("  (bytes per triangle: nodes and triangle blocks, per triangle in the tree; with mesh: those and the\n"
+             "   mesh's positions, triangles, triangle-to-polygon map, polygons and normals, per mesh triangle)\n");
   if (!opt.bvh.empty()) fmt::print("  (qbvh loaded from {})\n", opt.bvh);
   return 0;
 }

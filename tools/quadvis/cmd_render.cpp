@@ -215,7 +215,10 @@ void add_overlays(const io::PolyData& data, Source& out) {
 Source read_source(const std::string& path, bool with_surface) {
   Source s;
   if (extension_of(path) != ".vtp") {
-    s.mesh = io::read_mesh(path);
+    // Refused when its tree would not fit in memory or it is outside the scale the tracer handles.
+    JobTrees trees;
+    trees.writes_mesh = false;  // a picture is written, not the mesh
+    s.mesh = read_traceable_mesh(path, trees);
     return s;
   }
   s.is_result = true;
@@ -231,6 +234,7 @@ Source read_source(const std::string& path, bool with_surface) {
       if (n < 3) throw InputError(path + ": polygon " + std::to_string(k) + " has fewer than 3 points");
       s.mesh.add_polygon(data.polys.indices.data() + data.polys.offsets[k], n);
     }
+    check_traceable_scale(path, s.mesh);  // a result's surface is traced like a mesh
     s.point_arrays = data.point_data;
     // Cell data of the polygons: cells are numbered verts, lines, polys.
     const std::size_t cells = data.verts.size() + data.lines.size() + data.polys.size();

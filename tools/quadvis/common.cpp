@@ -1,4 +1,5 @@
 #include "common.hpp"
+#include "distributed.hpp"
 
 #include <quadvis/bvh_file.hpp>
 #include <quadvis/check.hpp>
@@ -6,6 +7,7 @@
 #include <quadvis/io.hpp>
 
 #include <fmt/core.h>
+#include <tbb/global_control.h>
 #include <tbb/info.h>
 
 #include <algorithm>
@@ -79,16 +81,39 @@ void check_point_coordinates(const std::string& file, std::size_t line, Vec3f p)
                                    file, line, p[k], kMaxCoordinate));
 }
 
-Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file) {
+namespace {
+/// The worker threads TBB may use now (a ThreadLimit alive lowers it).
+unsigned tbb_threads() {
+  const std::size_t allowed = tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+  return unsigned(std::max<std::size_t>(1, std::min<std::size_t>(allowed, std::size_t(tbb::info::default_concurrency()))));
+}
+}  // namespace
+
+Mesh read_mesh_within_memory(const std::filesystem::path& path, const JobTrees& trees) {
+  const unsigned threads = tbb_threads();
+  return io::read_mesh(path, [&](const MeshCounts& counts) {
+    check_memory(path.string(), counts, estimate_job_memory(counts, trees, threads), dist::memory_room_per_rank());
+  });
+}
+
+Mesh read_traceable_mesh(const std::filesystem::path& path, const JobTrees& trees) {
+  Mesh mesh = read_mesh_within_memory(path, trees);
+  check_traceable_scale(path.string(), mesh);
+  return mesh;
+}
+
+Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file, std::uint64_t other_bytes) {
   Scene s;
   const auto t0 = std::chrono::steady_clock::now();
-  s.mesh = io::read_mesh(mesh_path);
-  check_traceable_scale(mesh_path.string(), s.mesh);
+  JobTrees trees;
+  trees.qbvh_built = bvh_file.empty() ? 1 : 0;
+  trees.qbvh_mapped = !bvh_file.empty();
+  trees.other_bytes = other_bytes;
+  s.mesh = read_traceable_mesh(mesh_path, trees);
   s.load_seconds = seconds_since(t0);
   const auto t1 = std::chrono::steady_clock::now();
   if (bvh_file.empty()) {
-    s.bvh = Qbvh::build(s.mesh);
-    s.build_seconds = seconds_since(t1);
+    s.bvh = dist::rank_tree(s.mesh, s.build_seconds);
   } else {
     s.bvh = load_qbvh(s.mesh, bvh_file);
     s.bvh_file = bvh_file;

@@ -2,6 +2,7 @@
 // What every subcommand shares: thread limits, the progress bar, loading a mesh and its tree.
 #include <quadvis/bvh.hpp>
 #include <quadvis/los.hpp>
+#include <quadvis/memory.hpp>
 #include <quadvis/mesh.hpp>
 
 #include <CLI/CLI.hpp>
@@ -68,6 +69,15 @@ void check_traceable_scale(const std::string& file, const Mesh& mesh);
 /// Throws InputError "<file>:<line>: …" for a point of a CSV input beyond ±kMaxCoordinate.
 void check_point_coordinates(const std::string& file, std::size_t line, Vec3f p);
 
+/// Reads a mesh, first refusing (InputError, before OpenMesh reads the file: from the counts of its
+/// pre-check) a job that would not fit in the memory this process may use: estimate_job_memory for
+/// `trees` on the threads TBB may use now, against memory_room() (memory.hpp). For `info`, which
+/// shows any mesh; the commands that trace read through read_traceable_mesh.
+Mesh read_mesh_within_memory(const std::filesystem::path& path, const JobTrees& trees = {});
+/// read_mesh_within_memory, then check_traceable_scale: how every command that traces a mesh
+/// (ao, los, visibility, check, build, render, bench) reads it.
+Mesh read_traceable_mesh(const std::filesystem::path& path, const JobTrees& trees = {});
+
 /// A mesh and its quad-BVH, with the time each took.
 struct Scene {
   Mesh mesh;
@@ -77,10 +87,14 @@ struct Scene {
   std::string bvh_file;         ///< --bvh: the .qbvh file the tree was loaded from; "" when built
   double bvh_load_seconds = 0;  ///< the time loading and verifying it took
 };
-/// Reads the mesh, refuses it outside the traceable scale (check_traceable_scale), then builds the
-/// tree — or, given `bvh_file` (--bvh), loads it from that .qbvh (bvh_file.hpp), which throws
-/// InputError "<bvh_file>: ..." for a file that is damaged or built for another mesh.
-Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file = {});
+/// Reads the mesh (read_traceable_mesh: refused when the job would not fit in memory or the mesh is
+/// outside the traceable scale), then builds the tree (under mpirun: every rank its own, then
+/// a checkpoint, dist::rank_tree) — or, given `bvh_file` (--bvh), loads it from
+/// that .qbvh (bvh_file.hpp), which throws InputError "<bvh_file>: ..." for a file that is damaged
+/// or built for another mesh. `other_bytes`: what else the command will hold at its peak, for the
+/// memory estimate.
+Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file = {},
+                 std::uint64_t other_bytes = 0);
 /// `--bvh FILE` of every command that traces: the tree from `quadvis build` instead of built.
 CLI::Option* add_bvh_option(CLI::App& cmd, std::string& bvh_file);
 /// The JSON fields that say where the tree came from: bvh_file (null when built), bvh_load_seconds.

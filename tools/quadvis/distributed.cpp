@@ -102,6 +102,24 @@ void init(int& argc, char**& argv) {
 
 int rank() { return g_rank; }
 
+std::vector<MemoryRoom> memory_room_per_rank() {
+  std::vector<MemoryRoom> room = memory_room();
+  // Open MPI says how many ranks it started on this machine (other launchers: MPI_LOCALNRANKS).
+  std::uint64_t local = 1;
+  for (const char* v : {"OMPI_COMM_WORLD_LOCAL_SIZE", "MPI_LOCALNRANKS"})
+    if (const char* s = std::getenv(v); s && g_mpi) {
+      local = std::max<std::uint64_t>(1, std::strtoull(s, nullptr, 10));
+      break;
+    }
+  if (local > 1)
+    for (MemoryRoom& r : room)
+      if (!r.address_space) {
+        r.bytes /= local;
+        r.source += ", shared by the " + std::to_string(local) + " ranks on this machine";
+      }
+  return room;
+}
+
 std::string workers_text(int threads) {
   const std::string t = std::to_string(threads) + (threads == 1 ? " thread" : " threads");
   return distributed() ? std::to_string(g_size) + " ranks x " + t : t;

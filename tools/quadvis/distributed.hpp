@@ -21,6 +21,7 @@
 // with the failing status. Launched without mpirun, or built without MPI, this is one rank and
 // every function here is a no-op or a plain loop.
 #include <quadvis/bvh.hpp>
+#include <quadvis/memory.hpp>
 #include <quadvis/mesh.hpp>
 
 #include <nlohmann/json.hpp>
@@ -51,6 +52,12 @@ inline bool distributed() { return size() > 1; }
 
 /// "2 threads", or under mpirun "3 ranks x 2 threads" (each rank's): for the commands' summaries.
 std::string workers_text(int threads_per_rank);
+
+/// memory_room() (memory.hpp) for one rank: the machine-wide bounds (MemAvailable, a cgroup's
+/// limit) divided between the ranks mpirun started on this machine, which all read their mesh
+/// and build their tree at the same time; the per-process limits (RLIMIT_AS, RLIMIT_DATA) as
+/// they are.
+std::vector<MemoryRoom> memory_room_per_rank();
 
 /// Thrown on the ranks that did not fail when another did; main exits with `status`, silently.
 struct PeerFailed {

@@ -18,6 +18,7 @@
 // Vertex and face numbers in messages count from 0 in file order (as OFF and PLY indices do),
 // except for OBJ, where vertices are numbered from 1 as the file's faces refer to them.
 #include <quadvis/io.hpp>
+#include <quadvis/memory.hpp>
 
 #include "io/openmesh_import_file.hpp"
 #include "io/openmesh_import_om.hpp"
@@ -282,7 +283,9 @@ std::size_t count_halfedge_rejected_faces(const Mesh& mesh) {
 
 bool is_mesh_extension(const std::filesystem::path& path) { return format_of(path).has_value(); }
 
-Mesh read_mesh(const std::filesystem::path& path) {
+Mesh read_mesh(const std::filesystem::path& path) { return read_mesh(path, BeforeReading{}); }
+
+Mesh read_mesh(const std::filesystem::path& path, const BeforeReading& before_reading) {
   const std::optional<Format> format = format_of(path);
   if (!format) {
     const std::string ext = path.extension().string();
@@ -295,6 +298,18 @@ Mesh read_mesh(const std::filesystem::path& path) {
   // 1. The pre-check: every problem OpenMesh's reader would not notice is reported here.
   FileScan scan = pre_check(*format, path, bytes);
   if (scan.faces == 0) fail(path, "empty mesh (no faces)");
+  if (before_reading) {
+    // The index limits first, from the same counts: a mesh too large for them is told so, not that
+    // it needs too much memory (OM's corners are an upper bound: checked after reading, below).
+    if (*format != Format::om)
+      check_mesh_size(path, scan.vertices, scan.corners > 2 * scan.faces ? scan.corners - 2 * scan.faces : 0,
+                      scan.corners);
+    static constexpr MeshCounts::Format kFormats[] = {MeshCounts::Format::obj, MeshCounts::Format::off,
+                                                      MeshCounts::Format::ply, MeshCounts::Format::stl,
+                                                      MeshCounts::Format::om};
+    before_reading(MeshCounts{kFormats[static_cast<int>(*format)], bytes.size(), scan.vertices, scan.faces,
+                              scan.corners, scan.normals});
+  }
 
   // 2. OpenMesh's reader.
   OmImporter om;  // for OM files; the others need no kernel

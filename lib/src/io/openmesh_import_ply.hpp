@@ -299,7 +299,9 @@ inline std::string ply_bad_index(const PlyElement& e, std::uint64_t i, std::int6
   return ply_item(e, i) + " refers to vertex " + std::to_string(idx) + ", mesh has " + plural(nv, "vertex");
 }
 
-inline void walk_ply_binary(const std::filesystem::path& file, const MappedFile& bytes, const PlyHeader& h) {
+/// Returns the corners of the faces (the vertex_indices lists together).
+inline std::uint64_t walk_ply_binary(const std::filesystem::path& file, const MappedFile& bytes, const PlyHeader& h) {
+  std::uint64_t corners = 0;
   const bool be = h.format == PlyHeader::Format::binary_be;
   const char* p = bytes.data() + h.data_offset;
   const char* end = bytes.data() + bytes.size();
@@ -318,6 +320,7 @@ inline void walk_ply_binary(const std::filesystem::path& file, const MappedFile&
         const auto n = static_cast<std::int64_t>(ply_load(prop.count_type, p, be));
         p += count_size;
         if (prop.role == PlyRole::vertex_indices) check_ply_face_size(file, std::nullopt, e, i, n);
+        if (prop.role == PlyRole::vertex_indices) corners += static_cast<std::uint64_t>(n);
         if (n < 0) fail(file, ply_item(e, i) + ": negative list length " + std::to_string(n));
         if (static_cast<std::size_t>(end - p) / size < static_cast<std::uint64_t>(n)) fail_ply_truncated(file, e, i);
         for (std::int64_t k = 0; k < n; ++k, p += size) {
@@ -329,9 +332,12 @@ inline void walk_ply_binary(const std::filesystem::path& file, const MappedFile&
       }
     }
   }
+  return corners;
 }
 
-inline void walk_ply_ascii(const std::filesystem::path& file, const MappedFile& bytes, const PlyHeader& h) {
+/// Returns the corners of the faces (the vertex_indices lists together).
+inline std::uint64_t walk_ply_ascii(const std::filesystem::path& file, const MappedFile& bytes, const PlyHeader& h) {
+  std::uint64_t corners = 0;
   TextCursor text(bytes.data() + h.data_offset, bytes.data() + bytes.size());
   const std::size_t line0 = h.data_line - 1;
   auto line = [&] { return line0 + text.token_line(); };
@@ -360,6 +366,7 @@ inline void walk_ply_ascii(const std::filesystem::path& file, const MappedFile& 
         }
         const auto n = static_cast<std::int64_t>(value(e, i, prop, prop.count_type));
         if (prop.role == PlyRole::vertex_indices) check_ply_face_size(file, line(), e, i, n);
+        if (prop.role == PlyRole::vertex_indices) corners += static_cast<std::uint64_t>(n);
         if (n < 0) fail_at(file, line(), ply_item(e, i) + ": negative list length " + std::to_string(n));
         for (std::int64_t k = 0; k < n; ++k) {
           const double v = value(e, i, prop, prop.type);
@@ -369,16 +376,17 @@ inline void walk_ply_ascii(const std::filesystem::path& file, const MappedFile& 
       }
     }
   }
+  return corners;
 }
 
 /// The PLY pre-check: header, then every value OpenMesh's reader will read.
 inline FileScan scan_ply(const std::filesystem::path& file, const MappedFile& bytes) {
   const PlyHeader h = parse_ply_header(file, bytes);
-  if (h.format == PlyHeader::Format::ascii)
-    walk_ply_ascii(file, bytes, h);
-  else
-    walk_ply_binary(file, bytes, h);
   FileScan scan;
+  scan.corners = h.format == PlyHeader::Format::ascii ? walk_ply_ascii(file, bytes, h) : walk_ply_binary(file, bytes, h);
+  scan.normals = false;
+  for (const PlyElement& e : h.elements)
+    for (const PlyProperty& p : e.properties) scan.normals = scan.normals || p.role == PlyRole::normal;
   scan.binary = h.format != PlyHeader::Format::ascii;
   scan.vertices = h.vertex_count;
   scan.faces = h.face_count;

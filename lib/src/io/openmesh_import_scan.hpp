@@ -30,6 +30,10 @@ namespace quadvis::io::detail {
 struct FileScan {
   std::size_t vertices = 0;  ///< vertex records the file holds (STL: distinct positions)
   std::size_t faces = 0;     ///< face records the file holds
+  /// Polygon corners the faces hold in all, for the memory estimate (OM: from the header, an
+  /// upper bound); face_indices.size() where the scan keeps the faces.
+  std::uint64_t corners = 0;
+  bool normals = true;       ///< the file may have vertex normals (false: it has none)
   bool binary = false;       ///< as the reader will take the file
   /// OBJ and STL: the faces as the file writes them, kept instead of what the reader delivers.
   bool faces_from_scan = false;
@@ -153,6 +157,7 @@ inline FileScan scan_off(const std::filesystem::path& file, const MappedFile& by
       p += 4;
       if (n < 3) fail(file, "face " + std::to_string(f) + " has " + plural(n, "vertex") + " (a face needs at least 3)");
       if (remaining() / 4 < n) fail_truncated(file, nf, f, "face");
+      scan.corners += n;
       for (std::uint32_t k = 0; k < n; ++k, p += 4) {
         const std::uint32_t idx = load<std::uint32_t>(p, false);
         if (idx >= nv)
@@ -162,6 +167,7 @@ inline FileScan scan_off(const std::filesystem::path& file, const MappedFile& by
     }
     scan.vertices = nv;
     scan.faces = nf;
+    scan.normals = has_normal;
     return scan;
   }
 
@@ -201,6 +207,7 @@ inline FileScan scan_off(const std::filesystem::path& file, const MappedFile& by
     if (n < 3)
       fail_at(file, text.token_line(), element + " has " + plural(std::max<std::int64_t>(n, 0), "vertex") +
                                            " (a face needs at least 3)");
+    scan.corners += static_cast<std::uint64_t>(n);
     for (std::int64_t k = 0; k < n; ++k) {
       t = text.token();
       if (t.empty()) fail_truncated(file, nf, f, "face");
@@ -220,6 +227,7 @@ inline FileScan scan_off(const std::filesystem::path& file, const MappedFile& by
   }
   scan.vertices = static_cast<std::size_t>(nv);
   scan.faces = static_cast<std::size_t>(nf);
+  scan.normals = has_normal;
   return scan;
 }
 
@@ -325,6 +333,7 @@ inline FileScan scan_obj(const std::filesystem::path& file, const MappedFile& by
             "face refers to normal " + std::to_string(max_normal) + ", file has " + plural(normals, "normal"));
   scan.vertices = static_cast<std::size_t>(vertices);
   scan.faces = scan.face_offsets.size() - 1;
+  scan.corners = scan.face_indices.size();
   return scan;
 }
 
@@ -444,6 +453,8 @@ inline FileScan scan_stl(const std::filesystem::path& file, const MappedFile& by
   }
   scan.vertices = scan.positions.size();
   scan.faces = scan.face_offsets.size() - 1;
+  scan.corners = scan.face_indices.size();
+  scan.normals = false;  // the reader never fills them in
   return scan;
 }
 
@@ -461,6 +472,11 @@ inline FileScan scan_om(const std::filesystem::path& file, const MappedFile& byt
     fail(file, "not an OM file (no OpenMesh header)");
   scan.vertices = load<std::uint32_t>(p + 4, false);
   scan.faces = load<std::uint32_t>(p + 8, false);
+  // Triangles (T) and quads (Q) by the mesh kind; a polygon mesh's corners are at most its
+  // halfedges, two per edge (the uint32 at byte 12).
+  scan.corners = p[2] == 'T' ? 3 * std::uint64_t(scan.faces)
+                 : p[2] == 'Q' ? 4 * std::uint64_t(scan.faces)
+                               : 2 * std::uint64_t(load<std::uint32_t>(p + 12, false));
   if (scan.vertices > kMaxVertices) fail(file, "too many vertices (" + std::to_string(scan.vertices) + ")");
   return scan;
 }
