@@ -234,7 +234,12 @@ int run_ao(const AoCliOptions& opt) {
   const AoResult result = traced_ao(*scene.bvh, scene.mesh, ao, format == OutputFormat::pvtp, shares);
   const double trace_seconds = seconds_since(trace_start);
   progress.finish();
-  if (format == OutputFormat::pvtp) write_pieces(opt.output, ao_polydata(scene.mesh, ao, opt.max_distance, result));
+  double write_seconds = 0;
+  if (format == OutputFormat::pvtp) {
+    const auto write_start = std::chrono::steady_clock::now();
+    write_pieces(opt.output, ao_polydata(scene.mesh, ao, opt.max_distance, result));
+    write_seconds = seconds_since(write_start);
+  }
   if (!dist::root()) return 0;  // rank 0 writes what all ranks computed
 
   std::optional<VerifyReport> verified;
@@ -254,12 +259,14 @@ int run_ao(const AoCliOptions& opt) {
     require_no_genuine(*verified);
   }
 
+  const auto write_start = std::chrono::steady_clock::now();
   switch (format) {
     case OutputFormat::vtp: io::write_vtp(opt.output, ao_polydata(scene.mesh, ao, opt.max_distance, result)); break;
     case OutputFormat::pvtp: break;  // written above, by every rank
     case OutputFormat::dcc_mesh: io::write_mesh(opt.output, scene.mesh, result.ao, "ambient_occlusion"); break;
     case OutputFormat::csv: write_ao_csv(opt.output, ao, result); break;
   }
+  if (format != OutputFormat::pvtp) write_seconds = seconds_since(write_start);
 
   double sum = 0;  // in index order: the same mean for any thread count
   for (const float a : result.ao) sum += a;
@@ -283,6 +290,7 @@ int run_ao(const AoCliOptions& opt) {
         {"load_seconds", scene.load_seconds},
         {"build_seconds", scene.build_seconds},
         {"trace_seconds", trace_seconds},
+        {"write_seconds", write_seconds},
         {"mrays_per_second", mrays},
         {"mean_ao", mean_ao},
     };

@@ -459,6 +459,7 @@ void write_vtp(const fs::path& path, const PolyData& data) {
     writer->SetDataModeToAppended();
     writer->EncodeAppendedDataOff();  // raw bytes: base64 would make the file a third larger
     writer->SetCompressorTypeToZLib();
+    writer->SetCompressionLevel(1);
     const int ok = writer->Write();
     const unsigned long code = writer->GetErrorCode();
     if (!ok || code != vtkErrorCode::NoError || capture.window().has_errors()) {
