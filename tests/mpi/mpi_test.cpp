@@ -15,6 +15,7 @@
 #include <cmath>
 #include <random>
 #include <string>
+#include <variant>
 #include <vector>
 
 namespace quadvis {
@@ -131,47 +132,50 @@ TEST(MpiRun, VisibilityIsByteIdenticalToOneProcess) {
                     {"@m.vtp", "@m_viewpoints.vtp"});
 }
 
-TEST(MpiRun, PvtpPiecesHoldTheValuesOfTheSingleFile) {
-  // -o OUT.pvtp: one piece per rank (OUT_<rank>.vtp) and the index; each piece's values at its
-  // VertexId are the single-process file's, bit for bit; every polygon in exactly one piece,
-  // every vertex in at least one.
-  const TempDir dir;
-  const std::string mesh = data_file("city_block.off").string();
-  const std::vector<std::string> opts{"--samples", "16", "--bent-normals", "--quiet"};
-  std::vector<std::string> one{"ao", mesh, "-o", (dir / "one.vtp").string()}, three{"ao", mesh, "-o", (dir / "p.pvtp").string()};
-  one.insert(one.end(), opts.begin(), opts.end());
-  three.insert(three.end(), opts.begin(), opts.end());
-  ASSERT_EQ(test::run_quadvis(one).status, 0);
-  const RunResult r = run_ranks(3, three);
-  ASSERT_EQ(r.status, 0) << r.err;
-  EXPECT_EQ(dir.files(), (std::vector<std::string>{"one.vtp", "p.pvtp", "p_0.vtp", "p_1.vtp", "p_2.vtp"}));
-  const std::string index = read_file(dir / "p.pvtp");
+const io::DataArray& array_of(const io::PolyData& d, const std::string& name, bool cells = false) {
+  for (const io::DataArray& a : cells ? d.cell_data : d.point_data)
+    if (a.name == name) return a;
+  throw std::runtime_error("no array " + name);
+}
+
+/// The bit pattern of tuple component `i` of `a`, whatever its type.
+std::uint32_t bits_at(const io::DataArray& a, std::size_t i) {
+  return std::visit(
+      [&](const auto& v) -> std::uint32_t {
+        using T = typename std::decay_t<decltype(v)>::value_type;
+        if constexpr (sizeof(T) == 4) return std::bit_cast<std::uint32_t>(v[i]);
+        else return std::uint32_t(v[i]);
+      },
+      a.values);
+}
+
+/// `pvtp` (BASE.pvtp, BASE_<k>.vtp for k < ranks) against the single-process file `whole`: the
+/// index names every piece and declares `arrays`; each piece's values of `arrays` at its VertexId
+/// are the whole's, bit for bit, its points and polygons too; every polygon is in exactly one
+/// piece, every vertex in at least one.
+void expect_pieces_match(const TempDir& dir, const std::string& whole_file, const std::string& base, int ranks,
+                         const std::vector<std::string>& arrays) {
+  const std::string index = read_file(dir / (base + ".pvtp"));
   EXPECT_NE(index.find("<VTKFile type=\"PPolyData\""), std::string::npos);
-  EXPECT_NE(index.find("<PDataArray type=\"Float32\" Name=\"AmbientOcclusion\" NumberOfComponents=\"1\"/>"), std::string::npos);
-  EXPECT_NE(index.find("<PDataArray type=\"Float32\" Name=\"BentNormal\" NumberOfComponents=\"3\"/>"), std::string::npos);
-  const io::PolyData whole = io::read_vtp(dir / "one.vtp");
-  const auto array = [](const io::PolyData& d, const std::string& name, bool cells = false) -> const io::DataArray& {
-    for (const io::DataArray& a : cells ? d.cell_data : d.point_data)
-      if (a.name == name) return a;
-    throw std::runtime_error("no array " + name);
-  };
+  const io::PolyData whole = io::read_vtp(dir / whole_file);
   std::vector<int> vertex_seen(whole.points.size(), 0), polygon_seen(whole.polys.size(), 0);
-  for (int k = 0; k < 3; ++k) {
-    EXPECT_NE(index.find("<Piece Source=\"p_" + std::to_string(k) + ".vtp\"/>"), std::string::npos);
-    const io::PolyData piece = io::read_vtp(dir / ("p_" + std::to_string(k) + ".vtp"));
-    const auto& ids = std::get<std::vector<std::int32_t>>(array(piece, "VertexId").values);
-    const auto& polys = std::get<std::vector<std::int32_t>>(array(piece, "PolygonId", true).values);
+  for (int k = 0; k < ranks; ++k) {
+    const std::string name = base + "_" + std::to_string(k) + ".vtp";
+    EXPECT_NE(index.find("<Piece Source=\"" + name + "\"/>"), std::string::npos) << name;
+    const io::PolyData piece = io::read_vtp(dir / name);
+    const auto& ids = std::get<std::vector<std::int32_t>>(array_of(piece, "VertexId").values);
+    const auto& polys = std::get<std::vector<std::int32_t>>(array_of(piece, "PolygonId", true).values);
     ASSERT_EQ(ids.size(), piece.points.size());
-    for (const char* name : {"AmbientOcclusion", "Normals", "BentNormal"}) {
-      const io::DataArray& a = array(piece, name);
-      const io::DataArray& w = array(whole, name);
-      const auto& av = std::get<std::vector<float>>(a.values);
-      const auto& wv = std::get<std::vector<float>>(w.values);
+    for (const std::string& a_name : arrays) {
+      EXPECT_NE(index.find("Name=\"" + a_name + "\""), std::string::npos) << a_name;
+      const io::DataArray& a = array_of(piece, a_name);
+      const io::DataArray& w = array_of(whole, a_name);
+      ASSERT_EQ(a.components, w.components);
+      const std::size_t c = std::size_t(a.components);
       for (std::size_t i = 0; i < ids.size(); ++i)
-        for (int c = 0; c < a.components; ++c)
-          ASSERT_EQ(std::bit_cast<std::uint32_t>(av[i * std::size_t(a.components) + std::size_t(c)]),
-                    std::bit_cast<std::uint32_t>(wv[std::size_t(ids[i]) * std::size_t(w.components) + std::size_t(c)]))
-              << name << " of vertex " << ids[i] << " in piece " << k;
+        for (std::size_t j = 0; j < c; ++j)
+          ASSERT_EQ(bits_at(a, i * c + j), bits_at(w, std::size_t(ids[i]) * c + j))
+              << a_name << " of vertex " << ids[i] << " in piece " << k;
     }
     for (std::size_t i = 0; i < ids.size(); ++i) {
       ++vertex_seen[std::size_t(ids[i])];
@@ -187,6 +191,34 @@ TEST(MpiRun, PvtpPiecesHoldTheValuesOfTheSingleFile) {
   }
   for (std::size_t v = 0; v < vertex_seen.size(); ++v) ASSERT_GE(vertex_seen[v], 1) << "vertex " << v;
   for (std::size_t c = 0; c < polygon_seen.size(); ++c) ASSERT_EQ(polygon_seen[c], 1) << "polygon " << c;
+}
+
+TEST(MpiRun, AoPvtpPiecesHoldTheValuesOfTheSingleFile) {
+  // -o OUT.pvtp: one piece per rank (OUT_<rank>.vtp) and the index.
+  const TempDir dir;
+  const std::string mesh = data_file("city_block.off").string();
+  const std::vector<std::string> opts{"--samples", "16", "--bent-normals", "--quiet"};
+  std::vector<std::string> one{"ao", mesh, "-o", (dir / "one.vtp").string()}, three{"ao", mesh, "-o", (dir / "p.pvtp").string()};
+  one.insert(one.end(), opts.begin(), opts.end());
+  three.insert(three.end(), opts.begin(), opts.end());
+  ASSERT_EQ(test::run_quadvis(one).status, 0);
+  const RunResult r = run_ranks(3, three);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(dir.files(), (std::vector<std::string>{"one.vtp", "p.pvtp", "p_0.vtp", "p_1.vtp", "p_2.vtp"}));
+  expect_pieces_match(dir, "one.vtp", "p", 3, {"AmbientOcclusion", "Normals", "BentNormal"});
+}
+
+TEST(MpiRun, VisibilityPvtpPiecesHoldTheValuesOfTheSingleFile) {
+  const TempDir dir;
+  const std::string mesh = data_file("city_block.off").string();
+  const std::string vp = dir.write("vp.csv", "x,y,z\n1,1,7\n9,9,7\n5,-3,2\n").string();
+  ASSERT_EQ(test::run_quadvis({"visibility", mesh, "--viewpoints", vp, "-o", (dir / "one.vtp").string(), "--quiet"}).status, 0);
+  const RunResult r = run_ranks(2, {"visibility", mesh, "--viewpoints", vp, "-o", (dir / "p.pvtp").string(), "--quiet"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(dir.files(), (std::vector<std::string>{"one.vtp", "one_viewpoints.vtp", "p.pvtp", "p_0.vtp", "p_1.vtp",
+                                                   "p_viewpoints.vtp", "vp.csv"}));
+  expect_pieces_match(dir, "one.vtp", "p", 2, {"ViewCount", "Normals", "Visible_0", "Visible_1", "Visible_2"});
+  EXPECT_TRUE(read_file(dir / "one_viewpoints.vtp") == read_file(dir / "p_viewpoints.vtp"));
 }
 
 TEST(MpiRun, SavedTreeOnEveryRankGivesTheSameBytes) {

@@ -133,17 +133,6 @@ io::PolyData ao_polydata(const Mesh& mesh, const AoOptions& ao, double max_dista
   return data;
 }
 
-/// OUT.pvtp: each rank writes its piece OUT_<rank>.vtp (io::polydata_piece of the whole), rank 0
-/// the index once every piece is written; all files replace the old ones together.
-void write_pieces(const fs::path& out, const io::PolyData& whole) {
-  io::OutputGroup written_together;
-  const io::PolyData piece = io::polydata_piece(whole, std::size_t(dist::rank()), std::size_t(dist::size()));
-  io::write_vtp(io::piece_path(out, std::size_t(dist::rank())), piece);
-  dist::checkpoint();  // every piece written (as a temporary file)
-  if (dist::root()) io::write_pvtp(out, piece, std::size_t(dist::size()));
-  dist::checkpoint();
-  written_together.commit();
-}
 
 void write_ao_csv(const fs::path& out, const AoOptions& ao, const AoResult& result) {
   io::write_csv(out, [&](io::CsvWriter& csv) {
@@ -234,16 +223,11 @@ int run_ao(const AoCliOptions& opt) {
   const AoResult result = traced_ao(*scene.bvh, scene.mesh, ao, format == OutputFormat::pvtp, shares);
   const double trace_seconds = seconds_since(trace_start);
   progress.finish();
-  double write_seconds = 0;
-  if (format == OutputFormat::pvtp) {
-    const auto write_start = std::chrono::steady_clock::now();
-    write_pieces(opt.output, ao_polydata(scene.mesh, ao, opt.max_distance, result));
-    write_seconds = seconds_since(write_start);
-  }
-  if (!dist::root()) return 0;  // rank 0 writes what all ranks computed
+  const bool pieces = format == OutputFormat::pvtp;  // every rank writes its piece
+  if (!dist::root() && !pieces) return 0;  // rank 0 writes what all ranks computed
 
   std::optional<VerifyReport> verified;
-  if (opt.verify > 0) {
+  if (opt.verify > 0 && dist::root()) {
     // A K-subset of this run's rays, chosen by a hash of the seed: (point, sample) pairs.
     const AoRayGenerator gen(scene.mesh, ao);
     std::vector<std::size_t> casting;
@@ -262,11 +246,12 @@ int run_ao(const AoCliOptions& opt) {
   const auto write_start = std::chrono::steady_clock::now();
   switch (format) {
     case OutputFormat::vtp: io::write_vtp(opt.output, ao_polydata(scene.mesh, ao, opt.max_distance, result)); break;
-    case OutputFormat::pvtp: break;  // written above, by every rank
+    case OutputFormat::pvtp: dist::write_pieces(opt.output, ao_polydata(scene.mesh, ao, opt.max_distance, result)); break;
     case OutputFormat::dcc_mesh: io::write_mesh(opt.output, scene.mesh, result.ao, "ambient_occlusion"); break;
     case OutputFormat::csv: write_ao_csv(opt.output, ao, result); break;
   }
-  if (format != OutputFormat::pvtp) write_seconds = seconds_since(write_start);
+  const double write_seconds = seconds_since(write_start);
+  if (!dist::root()) return 0;
 
   double sum = 0;  // in index order: the same mean for any thread count
   for (const float a : result.ao) sum += a;

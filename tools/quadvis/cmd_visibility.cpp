@@ -70,15 +70,15 @@ std::vector<io::FieldEntry> field_data(const VisibilityCliOptions& opt, float ep
           {"quadvis_version", std::string(kVersion)}};
 }
 
-void write_mesh_vtp(const fs::path& out, const VisibilityCliOptions& opt, const Mesh& mesh, std::size_t viewpoints,
-                    VisibilityResult& r) {
+/// The mesh with its arrays, as OUT.vtp holds them (the result's visible arrays are moved out).
+io::PolyData mesh_polydata(const VisibilityCliOptions& opt, const Mesh& mesh, std::size_t viewpoints, VisibilityResult& r) {
   io::PolyData data = io::to_polydata(mesh);
   data.point_data.push_back({"ViewCount", 1, r.view_count});
   data.point_data.push_back({"Normals", 3, flatten(r.normals)});
   for (std::size_t k = 0; k < r.visible.size(); ++k)
     data.point_data.push_back({"Visible_" + std::to_string(k), 1, std::move(r.visible[k])});
   data.field_data = field_data(opt, r.epsilon, viewpoints);
-  io::write_vtp(out, data);
+  return data;
 }
 
 void write_viewpoints_vtp(const fs::path& out, const VisibilityCliOptions& opt, const std::vector<Vec3f>& viewpoints,
@@ -102,10 +102,10 @@ void append_hex(std::string& out, std::span<const std::uint64_t> words, std::siz
 }
 
 /// visibility() of every vertex, shared out between the ranks of a distributed run
-/// (distributed.hpp): rank 0 gets the whole result, the same as one process computes; the others
-/// an empty one.
+/// (distributed.hpp): rank 0 (`everyone`: every rank) gets the whole result, the same as one
+/// process computes; the others an empty one.
 VisibilityResult traced_visibility(const Tracer& tracer, const Mesh& mesh, std::span<const Vec3f> viewpoints,
-                                   const VisibilityOptions& vis, std::vector<dist::Share>& shares) {
+                                   const VisibilityOptions& vis, bool everyone, std::vector<dist::Share>& shares) {
   if (!dist::distributed()) return visibility(tracer, mesh, viewpoints, vis);
   const std::size_t n = mesh.vertex_count(), views = viewpoints.size();
   VisibilityResult all;
@@ -129,11 +129,11 @@ VisibilityResult traced_visibility(const Tracer& tracer, const Mesh& mesh, std::
     totals[3] += part.seen;
     if (vis.progress) vis.progress(first + count, n);
   });
-  dist::sum(all.view_count);  // zero where another rank computed
-  for (std::vector<std::uint8_t>& v : all.visible) dist::merge(v);
-  dist::sum(all.seen_vertices);
-  dist::sum(totals);
-  if (!dist::root()) return {};
+  dist::sum(all.view_count, everyone);  // zero where another rank computed
+  for (std::vector<std::uint8_t>& v : all.visible) dist::merge(v, everyone);
+  dist::sum(all.seen_vertices, everyone);
+  dist::sum(totals, everyone);
+  if (!dist::root() && !everyone) return {};
   all.normals = vertex_normals(mesh, vis.normals);
   all.epsilon = resolve_epsilon(vis.epsilon, mesh);
   all.pairs = totals[0];
@@ -145,10 +145,13 @@ VisibilityResult traced_visibility(const Tracer& tracer, const Mesh& mesh, std::
 
 int run_visibility(const VisibilityCliOptions& opt) {
   check_verify_count(opt.verify);
-  if (extension_of(opt.output) != ".vtp")
-    throw InputError(opt.output + ": visibility writes the mesh with its arrays as VTK; give -o a .vtp name");
-  const fs::path viewpoints_out = io::sibling_path(opt.output, "viewpoints");
+  const bool pieces = extension_of(opt.output) == ".pvtp";  // one piece per rank, and the index
+  if (extension_of(opt.output) != ".vtp" && !pieces)
+    throw InputError(opt.output + ": visibility writes the mesh with its arrays as VTK; give -o a .vtp (or .pvtp) name");
+  const fs::path viewpoints_out = io::sibling_path(fs::path(opt.output).replace_extension(".vtp"), "viewpoints");
   std::vector<fs::path> outputs{opt.output, viewpoints_out};
+  if (pieces)
+    for (int r = 0; r < dist::size(); ++r) outputs.push_back(io::piece_path(opt.output, std::size_t(r)));
   if (!opt.mask.empty()) {
     if (extension_of(opt.mask) != ".csv") throw InputError(opt.mask + ": --mask writes CSV; give it a .csv name");
     if (dist::distributed())
@@ -184,7 +187,7 @@ int run_visibility(const VisibilityCliOptions& opt) {
   std::vector<dist::Share> shares;
   io::OutputGroup written_together;  // the mask, OUT.vtp and OUT_viewpoints.vtp replace the old ones together or not at all
   if (opt.mask.empty()) {
-    result = traced_visibility(*scene.bvh, scene.mesh, viewpoints, vis, shares);
+    result = traced_visibility(*scene.bvh, scene.mesh, viewpoints, vis, pieces, shares);
   } else {
     io::write_csv(opt.mask, [&](io::CsvWriter& w) {
       w.comment(fmt::format("bit k of mask (hexadecimal, most significant digit first) set: viewpoint k "
@@ -204,9 +207,9 @@ int run_visibility(const VisibilityCliOptions& opt) {
   }
   const double seconds = seconds_since(start);
   progress.finish();
-  if (!dist::root()) return 0;  // rank 0 writes what all ranks computed
+  if (!dist::root() && !pieces) return 0;  // rank 0 writes what all ranks computed
   std::optional<VerifyReport> verified;
-  if (opt.verify > 0) {
+  if (opt.verify > 0 && dist::root()) {
     // Pairs (viewpoint, vertex) at random, traced as visibility traces them: both halves,
     // skipping the vertex's own triangles. The facing test involves no ray.
     const std::size_t nv = scene.mesh.vertex_count();
@@ -218,9 +221,15 @@ int run_visibility(const VisibilityCliOptions& opt) {
     require_no_genuine(*verified);
   }
 
-  write_mesh_vtp(opt.output, opt, scene.mesh, viewpoints.size(), result);
-  write_viewpoints_vtp(viewpoints_out, opt, viewpoints, result);
+  io::PolyData mesh_data = mesh_polydata(opt, scene.mesh, viewpoints.size(), result);
+  if (pieces) {
+    dist::write_pieces(opt.output, mesh_data, [&] { write_viewpoints_vtp(viewpoints_out, opt, viewpoints, result); });
+  } else {
+    io::write_vtp(opt.output, mesh_data);
+    write_viewpoints_vtp(viewpoints_out, opt, viewpoints, result);
+  }
   written_together.commit();
+  if (!dist::root()) return 0;
 
   const double fraction = result.pairs ? double(result.seen) / double(result.pairs) : 0.0;
   const double mrays = seconds > 0 ? double(result.rays) / seconds * 1e-6 : 0.0;

@@ -226,6 +226,19 @@ nlohmann::json shares_json(const std::vector<Share>& shares) {
   return out;
 }
 
+void write_pieces(const std::filesystem::path& out, const io::PolyData& whole, const std::function<void()>& root_also) {
+  io::OutputGroup written_together;
+  const io::PolyData piece = io::polydata_piece(whole, std::size_t(g_rank), std::size_t(g_size));
+  io::write_vtp(io::piece_path(out, std::size_t(g_rank)), piece);
+  checkpoint();  // every piece written (as a temporary file)
+  if (g_rank == 0) {
+    io::write_pvtp(out, piece, std::size_t(g_size));
+    if (root_also) root_also();
+  }
+  checkpoint();
+  written_together.commit();
+}
+
 void merge(std::span<std::uint32_t> data, bool everyone) {
 #ifdef QUADVIS_HAVE_MPI
   if (distributed()) reduce(data, MPI_UINT32_T, MPI_BOR, everyone);

@@ -21,6 +21,7 @@
 // with the failing status. Launched without mpirun, or built without MPI, this is one rank and
 // every function here is a no-op or a plain loop.
 #include <quadvis/bvh.hpp>
+#include <quadvis/io.hpp>
 #include <quadvis/memory.hpp>
 #include <quadvis/mesh.hpp>
 
@@ -28,6 +29,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <memory>
 #include <span>
@@ -81,6 +83,11 @@ std::vector<Share> for_each_chunk(std::size_t items, const std::function<void(st
 
 /// The shares as JSON: [{"rank", "chunks", "items", "busy_seconds"}, …] (the commands' --json "ranks_work").
 nlohmann::json shares_json(const std::vector<Share>& shares);
+
+/// OUT.pvtp (every rank calls it, with the whole result): each rank writes its piece
+/// OUT_<rank>.vtp (io::polydata_piece), rank 0 the index and whatever `root_also` writes (a
+/// sibling file); once every rank has written, all replace the old files together.
+void write_pieces(const std::filesystem::path& out, const io::PolyData& whole, const std::function<void()>& root_also = {});
 
 /// Bitwise OR of `data` across ranks, into rank 0's copy (`everyone`: into every rank's). Each
 /// slot is written by one rank and zero on the others, so the OR is that rank's value, bit for bit.
