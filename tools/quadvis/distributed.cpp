@@ -136,6 +136,8 @@ void checkpoint() {
 bool report_failure(int status) {
 #ifdef QUADVIS_HAVE_MPI
   if (g_mpi && !g_failure_seen) exchange(status);
+#else
+  (void)status;
 #endif
   return g_rank == 0 || g_root_status == 0;
 }
@@ -239,40 +241,16 @@ void write_pieces(const std::filesystem::path& out, const io::PolyData& whole, c
   written_together.commit();
 }
 
-void merge(std::span<std::uint32_t> data, bool everyone) {
 #ifdef QUADVIS_HAVE_MPI
-  if (distributed()) reduce(data, MPI_UINT32_T, MPI_BOR, everyone);
+#define QUADVIS_REDUCE(type, op) \
+  if (distributed()) reduce(data, type, op, everyone)
 #else
-  (void)data;
-  (void)everyone;
+#define QUADVIS_REDUCE(type, op) (void)data, (void)everyone
 #endif
-}
-
-void merge(std::span<std::uint8_t> data, bool everyone) {
-#ifdef QUADVIS_HAVE_MPI
-  if (distributed()) reduce(data, MPI_UINT8_T, MPI_BOR, everyone);
-#else
-  (void)data;
-  (void)everyone;
-#endif
-}
-
-void sum(std::span<std::uint64_t> data, bool everyone) {
-#ifdef QUADVIS_HAVE_MPI
-  if (distributed()) reduce(data, MPI_UINT64_T, MPI_SUM, everyone);
-#else
-  (void)data;
-  (void)everyone;
-#endif
-}
-
-void sum(std::span<std::int32_t> data, bool everyone) {
-#ifdef QUADVIS_HAVE_MPI
-  if (distributed()) reduce(data, MPI_INT32_T, MPI_SUM, everyone);
-#else
-  (void)data;
-  (void)everyone;
-#endif
-}
+void merge(std::span<std::uint32_t> data, bool everyone) { QUADVIS_REDUCE(MPI_UINT32_T, MPI_BOR); }
+void merge(std::span<std::uint8_t> data, bool everyone) { QUADVIS_REDUCE(MPI_UINT8_T, MPI_BOR); }
+void sum(std::span<std::uint64_t> data, bool everyone) { QUADVIS_REDUCE(MPI_UINT64_T, MPI_SUM); }
+void sum(std::span<std::int32_t> data, bool everyone) { QUADVIS_REDUCE(MPI_INT32_T, MPI_SUM); }
+#undef QUADVIS_REDUCE
 
 }  // namespace quadvis::cli::dist
