@@ -9,6 +9,7 @@
 #include "simd/vfloat4.hpp"
 
 #include <bit>
+#include <cstddef>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -26,17 +27,24 @@ struct TraversalRay {
   using VF = simd::VFloat4<Isa>;
   VF ox, oy, oz;   // origin, broadcast
   VF ix, iy, iz;   // 1/dir, exactly (±inf for a zero component; see box_test)
-  bool neg_x, neg_y, neg_z;
+  // Byte offsets into a WideNode4 of the near and far planes of each axis, picked once by the
+  // direction's sign (lo_a and hi_a are adjacent 16-byte arrays), so box_test does no selects.
+  std::uint32_t near_x, near_y, near_z, far_x, far_y, far_z;
   geometry::WatertightRay w;
+  std::uint32_t off_kx, off_ky, off_kz;  // byte offsets of the permuted axes' rows in Tri4::a
   VF wo_x, wo_y, wo_z;  // origin in the permuted axes of the watertight test
   VF sx, sy, sz;        // its shear constants
   VF tnear;
   bool has_skip;           // the ray has a skip rule (ray.hpp)
   bool skip_by_position;   // ... that names a vertex, at skip_position
   Vec3f skip_position;
+  VF skip_px, skip_py, skip_pz;  // skip_position, broadcast
   std::uint32_t skip_triangle;
 
   TraversalRay(const Ray& r, const Vec3f* positions, std::size_t vertices) : w(geometry::prepare_watertight(r)) {
+    off_kx = std::uint32_t(w.kx) * 16;
+    off_ky = std::uint32_t(w.ky) * 16;
+    off_kz = std::uint32_t(w.kz) * 16;
     wo_x = VF::broadcast(w.origin[w.kx]);
     wo_y = VF::broadcast(w.origin[w.ky]);
     wo_z = VF::broadcast(w.origin[w.kz]);
@@ -46,6 +54,9 @@ struct TraversalRay {
     tnear = VF::broadcast(r.tnear);
     skip_by_position = r.skip_vertex < vertices;
     skip_position = skip_by_position ? positions[r.skip_vertex] : Vec3f{};
+    skip_px = VF::broadcast(skip_position.x);
+    skip_py = VF::broadcast(skip_position.y);
+    skip_pz = VF::broadcast(skip_position.z);
     skip_triangle = r.skip_triangle;
     has_skip = skip_by_position || skip_triangle != kInvalid;
     ox = VF::broadcast(r.origin.x);
@@ -55,11 +66,20 @@ struct TraversalRay {
     ix = VF::broadcast(inv_x);
     iy = VF::broadcast(inv_y);
     iz = VF::broadcast(inv_z);
-    neg_x = std::signbit(inv_x);
-    neg_y = std::signbit(inv_y);
-    neg_z = std::signbit(inv_z);
+    const auto planes = [](bool neg, std::uint32_t lo, std::uint32_t& near, std::uint32_t& far) {
+      near = neg ? lo + 16 : lo;
+      far = neg ? lo : lo + 16;
+    };
+    planes(std::signbit(inv_x), offsetof(WideNode4, lo_x), near_x, far_x);
+    planes(std::signbit(inv_y), offsetof(WideNode4, lo_y), near_y, far_y);
+    planes(std::signbit(inv_z), offsetof(WideNode4, lo_z), near_z, far_z);
   }
 };
+static_assert(offsetof(Tri4, b) == offsetof(Tri4, a) + 48 && offsetof(Tri4, c) == offsetof(Tri4, a) + 96 &&
+              offsetof(Tri4, a) == 0);
+static_assert(offsetof(WideNode4, hi_x) == offsetof(WideNode4, lo_x) + 16 &&
+              offsetof(WideNode4, hi_y) == offsetof(WideNode4, lo_y) + 16 &&
+              offsetof(WideNode4, hi_z) == offsetof(WideNode4, lo_z) + 16);
 
 /// Bit i set when child i's box overlaps the ray on [tnear, tfar]; entry[i] its entry distance.
 /// The exit distance, including the ray's own tfar, is scaled by kRobustFarScale: the box of
@@ -70,87 +90,115 @@ struct TraversalRay {
 /// ±inf distances, or NaN when the origin lies exactly on that slab's plane; SSE min/max return
 /// their second operand when either is NaN, so the per-axis distances go first and the ray's
 /// own (finite) tnear/tfar last: a NaN axis then constrains nothing, which is conservative.
+/// `tnear` and `tfar_scaled_input` are the broadcast tnear and tfar (tfar is scaled here).
 template <class Isa>
-inline unsigned box_test(const TraversalRay<Isa>& r, const WideNode4& n, float tnear, float tfar,
-                         simd::VFloat4<Isa>& entry) {
+[[gnu::always_inline]] inline unsigned box_test(const TraversalRay<Isa>& r, const WideNode4& n, simd::VFloat4<Isa> tnear,
+                                                simd::VFloat4<Isa> tfar, simd::VFloat4<Isa>& entry) {
   using VF = simd::VFloat4<Isa>;
-  const VF near_x = (VF::load(r.neg_x ? n.hi_x : n.lo_x) - r.ox) * r.ix;
-  const VF near_y = (VF::load(r.neg_y ? n.hi_y : n.lo_y) - r.oy) * r.iy;
-  const VF near_z = (VF::load(r.neg_z ? n.hi_z : n.lo_z) - r.oz) * r.iz;
-  const VF far_x = (VF::load(r.neg_x ? n.lo_x : n.hi_x) - r.ox) * r.ix;
-  const VF far_y = (VF::load(r.neg_y ? n.lo_y : n.hi_y) - r.oy) * r.iy;
-  const VF far_z = (VF::load(r.neg_z ? n.lo_z : n.hi_z) - r.oz) * r.iz;
-  const VF scale = VF::broadcast(kRobustFarScale);
-  entry = vmax(near_x, vmax(near_y, vmax(near_z, VF::broadcast(tnear))));
-  const VF exit = vmin(far_x, vmin(far_y, vmin(far_z, VF::broadcast(tfar)))) * scale;
+  const char* base = reinterpret_cast<const char*>(&n);
+  const auto plane = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
+  const VF near_x = (plane(r.near_x) - r.ox) * r.ix;
+  const VF near_y = (plane(r.near_y) - r.oy) * r.iy;
+  const VF near_z = (plane(r.near_z) - r.oz) * r.iz;
+  const VF far_x = (plane(r.far_x) - r.ox) * r.ix;
+  const VF far_y = (plane(r.far_y) - r.oy) * r.iy;
+  const VF far_z = (plane(r.far_z) - r.oz) * r.iz;
+  entry = vmax(near_x, vmax(near_y, vmax(near_z, tnear)));
+  const VF exit = vmin(far_x, vmin(far_y, vmin(far_z, tfar))) * VF::broadcast(kRobustFarScale);
   return cmp_le(entry, exit);
 }
 
-/// Lanes of `tri` among `lanes` whose triangle the ray's skip rule (ray.hpp) excludes: its
-/// source triangle, and triangles with a corner at its source vertex's position (compared on
-/// the block's own copies of the vertices, which are the mesh's floats). Checked only for
-/// lanes that hit.
+/// Lanes of `tri` whose triangle the ray's skip rule (ray.hpp) excludes: its source triangle,
+/// and triangles with a corner at its source vertex's position (compared on the block's own
+/// copies of the vertices, which are the mesh's floats; the same == as has_corner_at, four
+/// lanes at once).
 template <class Isa>
-inline unsigned skipped_lanes(const TraversalRay<Isa>& r, const Tri4& tri, unsigned lanes) {
+inline unsigned skipped_lanes(const TraversalRay<Isa>& r, const Tri4& tri) {
+  using VF = simd::VFloat4<Isa>;
   unsigned out = 0;
-  for (; lanes; lanes &= lanes - 1) {
-    const int i = std::countr_zero(lanes);
-    const auto corner = [&](const float (&v)[3][4]) { return Vec3f{v[0][i], v[1][i], v[2][i]}; };
-    if (tri.id[i] == r.skip_triangle ||
-        (r.skip_by_position && has_corner_at(corner(tri.a), corner(tri.b), corner(tri.c), r.skip_position)))
-      out |= 1u << i;
+  if (r.skip_by_position) {
+    const auto at = [&](const float (&v)[3][4]) {
+      return mask_eq(VF::load(v[0]), r.skip_px) & mask_eq(VF::load(v[1]), r.skip_py) & mask_eq(VF::load(v[2]), r.skip_pz);
+    };
+    out = (at(tri.a) | at(tri.b) | at(tri.c)).movemask();
   }
+  if (r.skip_triangle != kInvalid)
+    for (int i = 0; i < 4; ++i) out |= unsigned(tri.id[i] == r.skip_triangle) << i;
   return out;
+}
+
+/// t of a lane that passed the sign test, with the very operations of geometry::hit_from_edges_double,
+/// without the barycentrics: what any hit needs. (Calling that function and ignoring u, v costs 1.3%
+/// more instructions on armadillo's AO rays: GCC keeps the divisions, which could trap.)
+inline bool hit_t_double(double U, double V, double W, float Az, float Bz, float Cz, float tnear, float tfar) {
+  const double det = U + V + W;
+  if (det == 0.0) return false;
+  const double T = U * Az + V * Bz + W * Cz;
+  const float t = float(T / det);
+  return t >= tnear && t <= tfar;
 }
 
 /// The watertight test (geometry/triangle_watertight.hpp) on the four lanes of a block, with the
 /// same operations in the same order: the sign test in float on all four lanes at once, then t
 /// and the barycentrics in double for the lanes inside (rarely more than one). Returns the mask
 /// of lanes hit with t in [tnear, tfar] and not excluded by the ray's skip rule; t, u, v per
-/// lane. Lanes with an edge function exactly zero go through the double fallback — after the
-/// skip rule, because a ray leaving a vertex meets every triangle around it with two edge
-/// functions exactly zero.
-template <class Isa>
+/// lane (AnyHit: returns at the first lane hit, and fills nothing). Lanes with an edge function
+/// exactly zero go through the double fallback — after the skip rule, because a ray leaving a
+/// vertex meets every triangle around it with two edge functions exactly zero.
+template <class Isa, bool AnyHit>
 [[gnu::always_inline]] inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float tfar, float* t_out,
                               float* u_out, float* v_out) {
   using VF = simd::VFloat4<Isa>;
   const geometry::WatertightRay& w = r.w;
   const VF o_x = r.wo_x, o_y = r.wo_y, o_z = r.wo_z, sx = r.sx, sy = r.sy;
-  const VF Akz = VF::load(tri.a[w.kz]) - o_z, Bkz = VF::load(tri.b[w.kz]) - o_z,
-           Ckz = VF::load(tri.c[w.kz]) - o_z;
-  const VF Ax = (VF::load(tri.a[w.kx]) - o_x) - sx * Akz, Ay = (VF::load(tri.a[w.ky]) - o_y) - sy * Akz;
-  const VF Bx = (VF::load(tri.b[w.kx]) - o_x) - sx * Bkz, By = (VF::load(tri.b[w.ky]) - o_y) - sy * Bkz;
-  const VF Cx = (VF::load(tri.c[w.kx]) - o_x) - sx * Ckz, Cy = (VF::load(tri.c[w.ky]) - o_y) - sy * Ckz;
+  // Rows tri.a[k], tri.b[k], tri.c[k] by byte offset (a, b, c are adjacent 48-byte arrays).
+  const char* base = reinterpret_cast<const char*>(&tri);
+  const auto row = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
+  const VF Akz = row(r.off_kz) - o_z, Bkz = row(r.off_kz + 48) - o_z, Ckz = row(r.off_kz + 96) - o_z;
+  const VF Ax = (row(r.off_kx) - o_x) - sx * Akz, Ay = (row(r.off_ky) - o_y) - sy * Akz;
+  const VF Bx = (row(r.off_kx + 48) - o_x) - sx * Bkz, By = (row(r.off_ky + 48) - o_y) - sy * Bkz;
+  const VF Cx = (row(r.off_kx + 96) - o_x) - sx * Ckz, Cy = (row(r.off_ky + 96) - o_y) - sy * Ckz;
   const VF U = Cx * By - Cy * Bx;
   const VF V = Ax * Cy - Ay * Cx;
   const VF W = Bx * Ay - By * Ax;
   const VF zero = VF::broadcast(0.0f);
-  const unsigned nonneg = cmp_ge(U, zero) & cmp_ge(V, zero) & cmp_ge(W, zero);
-  const unsigned nonpos = cmp_le(U, zero) & cmp_le(V, zero) & cmp_le(W, zero);
-  unsigned zero_edge = (cmp_eq(U, zero) | cmp_eq(V, zero) | cmp_eq(W, zero)) & 0xFu;
-  unsigned inside = (nonneg | nonpos) & ~zero_edge & 0xFu;
-  if (r.has_skip) {
-    if (inside) inside &= ~skipped_lanes(r, tri, inside);
-    if (zero_edge) zero_edge &= ~skipped_lanes(r, tri, zero_edge);
-  }
-  unsigned candidates = inside | zero_edge;
+  const VF nonneg = mask_ge(U, zero) & mask_ge(V, zero) & mask_ge(W, zero);
+  const VF nonpos = mask_le(U, zero) & mask_le(V, zero) & mask_le(W, zero);
+  const VF zero_edge_v = mask_eq(U, zero) | mask_eq(V, zero) | mask_eq(W, zero);
+  // Inside (no zero edge) or on an edge (double fallback); a lane with no zero edge whose
+  // signs differ is out.
+  unsigned candidates = (nonneg | nonpos | zero_edge_v).movemask();
   if (!candidates) return 0;
+  if (r.has_skip) {
+    candidates &= ~skipped_lanes(r, tri);
+    if (!candidates) return 0;
+  }
+  const unsigned zero_edge = zero_edge_v.movemask();
   const VF sz = r.sz;
   const VF Az = sz * Akz, Bz = sz * Bkz, Cz = sz * Ckz;
+  alignas(16) float ax[4], ay[4], bx[4], by[4], cx[4], cy[4], az[4], bz[4], cz[4];
+  Ax.store(ax), Ay.store(ay), Bx.store(bx), By.store(by), Cx.store(cx), Cy.store(cy);
+  Az.store(az), Bz.store(bz), Cz.store(cz);
   unsigned hits = 0;
   for (; candidates; candidates &= candidates - 1) {
     const int i = std::countr_zero(candidates);
-    const float ax = Ax[i], ay = Ay[i], bx = Bx[i], by = By[i], cx = Cx[i], cy = Cy[i];
-    const float az = Az[i], bz = Bz[i], cz = Cz[i];
-    geometry::TriangleHit h;
-    const bool hit = (inside >> i) & 1u
-                         ? geometry::watertight_hit_double(ax, ay, bx, by, cx, cy, az, bz, cz, w.tnear, tfar, h)
-                         : geometry::watertight_double_fallback(ax, ay, bx, by, cx, cy, az, bz, cz, w.tnear, tfar, h);
-    if (hit) {
-      t_out[i] = h.t;
-      u_out[i] = h.u;
-      v_out[i] = h.v;
-      hits |= 1u << i;
+    const double Ue = geometry::edge_function_double(bx[i], by[i], cx[i], cy[i]);
+    const double Ve = geometry::edge_function_double(cx[i], cy[i], ax[i], ay[i]);
+    const double We = geometry::edge_function_double(ax[i], ay[i], bx[i], by[i]);
+    // An edge-zero lane redoes the sign test in double (watertight_double_fallback); a lane
+    // with no zero edge passed it in float, and its double signs are the float ones.
+    if ((zero_edge >> i) & 1u)
+      if ((Ue < 0 || Ve < 0 || We < 0) && (Ue > 0 || Ve > 0 || We > 0)) continue;
+    if constexpr (AnyHit) {
+      if (hit_t_double(Ue, Ve, We, az[i], bz[i], cz[i], w.tnear, tfar)) return 1u << i;
+    } else {
+      geometry::TriangleHit h;
+      if (geometry::hit_from_edges_double(Ue, Ve, We, az[i], bz[i], cz[i], w.tnear, tfar, h)) {
+        t_out[i] = h.t;
+        u_out[i] = h.u;
+        v_out[i] = h.v;
+        hits |= 1u << i;
+      }
     }
   }
   return hits;
@@ -159,45 +207,109 @@ template <class Isa>
 /// Any hit (AnyHit = true: returns at the first hit) or closest hit (children visited near to
 /// far, pruned by the best t so far; ties between triangles broken by the lower id so the
 /// answer does not depend on traversal order).
+///
+/// The current node stays in a register and the loop descends into one hit child without a
+/// stack round trip; only the others are pushed. Any hit: leaf children are tested as soon as
+/// their box is hit, inner children in lane order (the last one is descended into, the others
+/// pushed, so they pop in reverse lane order). Sorting them made AO rays visit more nodes —
+/// callgrind on armadillo — as the boxes around a ray's origin all tie at entry 0. Closest hit:
+/// leaves and inner children alike go in entry-distance order, the nearest descended into, so a
+/// near leaf shrinks tfar before farther boxes are opened; popped entries farther than the best
+/// hit are dropped.
 template <class Isa, bool AnyHit>
 inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
+  using VF = simd::VFloat4<Isa>;
   if (!bvh.nodes) return false;
   const TraversalRay<Isa> r(ray, bvh.mesh_positions, bvh.mesh_vertices);
   if (!r.w.valid) return false;
   float tfar = ray.tfar;
+  const VF tnear_v = VF::broadcast(ray.tnear);
+  VF tfar_v = VF::broadcast(tfar);
   bool found = false;
 
+  // ref: inner node index, or kLeafBit | first block; blocks: the leaf's block count.
   struct Entry {
     std::uint32_t ref;
+    std::uint32_t blocks;
     float dist;
   };
   Entry stack[kWideStackSize];
   int top = 0;
-  stack[top++] = {0, ray.tnear};
   alignas(16) float t[4], u[4], v[4];
   alignas(16) float entry_dist[4];
 
-  while (top > 0) {
-    const Entry e = stack[--top];
-    if (!AnyHit && e.dist > tfar * kRobustFarScale) continue;
-    const WideNode4& node = bvh.nodes[e.ref];
-    simd::VFloat4<Isa> entry;
-    unsigned mask = box_test(r, node, ray.tnear, tfar, entry);
-    if (!mask) continue;
-    entry.store(entry_dist);
-    // Leaves are tested at once; inner children go straight onto the stack.
-    const int first = top;
-    for (unsigned m = mask; m; m &= m - 1) {
-      const int i = std::countr_zero(m);
-      const std::uint32_t child = node.child[i];
-      if (!(child & kLeafBit)) {
-        stack[top++] = {child, entry_dist[i]};
-        continue;
+  std::uint32_t cur = 0;        // the root
+  std::uint32_t cur_blocks = 0;
+  for (;;) {
+    if (!(cur & kLeafBit)) {
+      const WideNode4& node = bvh.nodes[cur];
+      VF entry;
+      unsigned mask = box_test(r, node, tnear_v, tfar_v, entry);
+      if constexpr (AnyHit) {
+        // Leaf children are tested first, in lane order, then inner children in reverse lane
+        // order: push the inner ones, then the leaves but the first, and go on with the first.
+        const unsigned leaves = mask & VF::sign_mask(node.child);
+        unsigned inner = mask & ~leaves;
+        if (!leaves && inner) {
+          for (; inner & (inner - 1); inner &= inner - 1) {
+            const std::uint32_t child = node.child[std::countr_zero(inner)];
+            simd::prefetch(bvh.nodes + child);
+            stack[top++] = {child, 0, 0.0f};
+          }
+          cur = node.child[std::countr_zero(inner)];
+          continue;
+        }
+        if (leaves) {
+          for (; inner; inner &= inner - 1) {
+            const std::uint32_t child = node.child[std::countr_zero(inner)];
+            simd::prefetch(bvh.nodes + child);
+            stack[top++] = {child, 0, 0.0f};
+          }
+          for (unsigned m = leaves & (leaves - 1); m; m &= ~(1u << (31 - std::countl_zero(m)))) {
+            const int i = 31 - std::countl_zero(m);
+            stack[top++] = {node.child[i], node.blocks[i], 0.0f};
+          }
+          const int i = std::countr_zero(leaves);
+          cur = node.child[i];
+          cur_blocks = node.blocks[i];
+          continue;
+        }
+      } else {
+        if (mask) {
+          const int i0 = std::countr_zero(mask);
+          mask &= mask - 1;
+          if (!mask) {  // one child: descend, no stack
+            cur = node.child[i0];
+            cur_blocks = node.blocks[i0];
+            continue;
+          }
+          entry.store(entry_dist);
+          // Two or more: push them all, sort the pushed ones by entry distance (descending, so
+          // the nearest is on top), pop the nearest.
+          const int first = top;
+          stack[top++] = {node.child[i0], node.blocks[i0], entry_dist[i0]};
+          for (; mask; mask &= mask - 1) {
+            const int i = std::countr_zero(mask);
+            const Entry x{node.child[i], node.blocks[i], entry_dist[i]};
+            if (!(x.ref & kLeafBit)) simd::prefetch(bvh.nodes + x.ref);
+            int b = top++;
+            for (; b > first && stack[b - 1].dist < x.dist; --b) stack[b] = stack[b - 1];
+            stack[b] = x;
+          }
+          const Entry e = stack[--top];
+          cur = e.ref;
+          cur_blocks = e.blocks;
+          continue;
+        }
       }
-      const Tri4* block = bvh.blocks + (child & ~kLeafBit);
-      for (unsigned b = 0; b < node.blocks[i]; ++b, ++block) {
-        unsigned hits = triangle_test(r, *block, tfar, t, u, v);
-        if (AnyHit && hits) return true;
+    } else if constexpr (AnyHit) {
+      const Tri4* block = bvh.blocks + (cur & ~kLeafBit);
+      for (unsigned b = 0; b < cur_blocks; ++b)
+        if (triangle_test<Isa, true>(r, block[b], tfar, t, u, v)) return true;
+    } else {
+      const Tri4* block = bvh.blocks + (cur & ~kLeafBit);
+      for (unsigned b = 0; b < cur_blocks; ++b, ++block) {
+        unsigned hits = triangle_test<Isa, false>(r, *block, tfar, t, u, v);
         for (; hits; hits &= hits - 1) {
           const int k = std::countr_zero(hits);
           const std::uint32_t id = block->id[k];
@@ -208,18 +320,18 @@ inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
           }
         }
       }
+      tfar_v = VF::broadcast(tfar);
     }
-    // Closest hit: insertion sort of the pushed children by entry distance, descending, so the
-    // nearest is popped first and prunes the rest. (Any hit: sorting made AO rays visit more
-    // nodes — callgrind on armadillo — as the boxes around a ray's origin all tie at entry 0.)
-    for (int a = first + 1; !AnyHit && a < top; ++a) {
-      const Entry x = stack[a];
-      int b = a;
-      for (; b > first && stack[b - 1].dist < x.dist; --b) stack[b] = stack[b - 1];
-      stack[b] = x;
+    // Pop the next entry (closest hit: skipping those now farther than the best hit).
+    for (;;) {
+      if (top == 0) return found;
+      const Entry e = stack[--top];
+      if (!AnyHit && e.dist > tfar * kRobustFarScale) continue;
+      cur = e.ref;
+      cur_blocks = e.blocks;
+      break;
     }
   }
-  return found;
 }
 
 template <class Isa>

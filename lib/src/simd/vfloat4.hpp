@@ -3,6 +3,7 @@
 // loops in bvh/traverse.hpp are written once. Scalar is the reference: plain loops over
 // four lanes, IEEE operations in the same order as the SSE path, so both give the same bits.
 
+#include <bit>
 #include <cstdint>
 
 namespace quadvis::simd {
@@ -23,6 +24,12 @@ struct VFloat4<Scalar> {
   static VFloat4 load(const float* p) { return {{p[0], p[1], p[2], p[3]}}; }
   static VFloat4 broadcast(float x) { return {{x, x, x, x}}; }
   float operator[](int i) const { return v[i]; }
+  /// Bit i set when p[i] has its top bit set.
+  static unsigned sign_mask(const std::uint32_t* p) {
+    unsigned m = 0;
+    for (int i = 0; i < 4; ++i) m |= (p[i] >> 31) << i;
+    return m;
+  }
   void store(float* p) const {
     for (int i = 0; i < 4; ++i) p[i] = v[i];
   }
@@ -61,6 +68,41 @@ struct VFloat4<Scalar> {
   QUADVIS_SCALAR_CMP(cmp_gt, >)
   QUADVIS_SCALAR_CMP(cmp_eq, ==)
 #undef QUADVIS_SCALAR_CMP
+  /// Lane masks: all bits set where the comparison holds (false for NaN), combined with & and |,
+  /// read with movemask (bit i = lane i's top bit).
+#define QUADVIS_SCALAR_MASK(name, op)                                                  \
+  friend VFloat4 name(VFloat4 a, VFloat4 b) {                                           \
+    VFloat4 r;                                                                          \
+    for (int i = 0; i < 4; ++i) r.v[i] = std::bit_cast<float>(a.v[i] op b.v[i] ? ~0u : 0u); \
+    return r;                                                                           \
+  }
+  QUADVIS_SCALAR_MASK(mask_le, <=)
+  QUADVIS_SCALAR_MASK(mask_ge, >=)
+  QUADVIS_SCALAR_MASK(mask_eq, ==)
+#undef QUADVIS_SCALAR_MASK
+#define QUADVIS_SCALAR_BITOP(op)                                                                      \
+  friend VFloat4 operator op(VFloat4 a, VFloat4 b) {                                                 \
+    VFloat4 r;                                                                                       \
+    for (int i = 0; i < 4; ++i)                                                                      \
+      r.v[i] = std::bit_cast<float>(std::bit_cast<std::uint32_t>(a.v[i]) op std::bit_cast<std::uint32_t>(b.v[i])); \
+    return r;                                                                                        \
+  }
+  QUADVIS_SCALAR_BITOP(&)
+  QUADVIS_SCALAR_BITOP(|)
+#undef QUADVIS_SCALAR_BITOP
+  unsigned movemask() const {
+    unsigned m = 0;
+    for (int i = 0; i < 4; ++i) m |= (std::bit_cast<std::uint32_t>(v[i]) >> 31) << i;
+    return m;
+  }
 };
 
+}  // namespace quadvis::simd
+
+namespace quadvis::simd {
+/// A hint to fetch the cache lines of a 128-byte node (no effect on any answer).
+inline void prefetch(const void* p) {
+  __builtin_prefetch(p);
+  __builtin_prefetch(static_cast<const char*>(p) + 64);
+}
 }  // namespace quadvis::simd
