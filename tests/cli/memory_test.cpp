@@ -2,6 +2,7 @@
 // exit status 2, one line saying what the job needs, what the process may still use and which limit
 // says so, no output, and fast — instead of a run killed midway. And every command that traces
 // refuses a mesh outside the traceable scale, bench and render included.
+#include "support/sanitizer.hpp"
 #include "support/run.hpp"
 
 #include <quadvis/io.hpp>
@@ -160,10 +161,12 @@ protected:
 TempDir* CliMemory::dir_ = nullptr;
 
 TEST_F(CliMemory, AMeshTooLargeForRlimitAsIsRefusedBeforeItIsReadWithWhatItNeedsAndTheLimit) {
+  QUADVIS_SKIP_UNDER_ASAN();
   expect_refused({"ao", "grid.ply", "-o", "ao.vtp", "--threads", "1"});
 }
 
 TEST_F(CliMemory, EveryCommandThatReadsAMeshRefusesItTheSameWay) {
+  QUADVIS_SKIP_UNDER_ASAN();
   expect_refused({"los", "grid.ply", "--pairs", "p.csv", "-o", "los.csv", "--threads", "1"});
   expect_refused({"visibility", "grid.ply", "--viewpoints", "v.csv", "-o", "vis.vtp", "--threads", "1"});
   expect_refused({"check", "grid.ply", "--threads", "1", "--rays", "100"});
@@ -174,6 +177,7 @@ TEST_F(CliMemory, EveryCommandThatReadsAMeshRefusesItTheSameWay) {
 }
 
 TEST_F(CliMemory, ARunThatFitsIsNotRefused) {
+  QUADVIS_SKIP_UNDER_ASAN();
   // A small mesh under the same low limit.
   TempDir small;
   const LimitedRun a = run_limited({"ao", data_file("torus.off").string(), "-o", "ao.csv", "--threads", "1",

@@ -7,6 +7,8 @@
 #include <quadvis/error.hpp>
 #include <quadvis/memory.hpp>
 
+#include "support/sanitizer.hpp"
+
 #include <gtest/gtest.h>
 
 #include <sys/resource.h>
@@ -207,6 +209,7 @@ TEST(MemoryCheck, RefusesAJobLargerThanTheRoomNamingTheNeedTheRoomAndItsSource) 
 }
 
 TEST(MemoryCheck, TheRoomHasMemAvailableAndEveryAddressSpaceLimitSet) {
+  QUADVIS_SKIP_UNDER_ASAN();
   const std::vector<MemoryRoom> free_run = memory_room();
   ASSERT_FALSE(free_run.empty());  // /proc/meminfo is always there on Linux
   bool meminfo = false;
