@@ -145,7 +145,7 @@ AoResult ambient_occlusion(const Tracer& tracer, const AoRayGenerator& gen, std:
     for (std::size_t p = range.begin(); p < range.end(); ++p) {
       if (!gen.casts_rays(p)) continue;
       gen.rays(p, rays);
-      tracer.occluded(rays, occluded);
+      tracer.occluded_from_origin(rays, occluded);
       unsigned open = 0;
       Vec3d bent{};
       for (unsigned i = 0; i < opt.samples; ++i) {

@@ -197,8 +197,9 @@ AllPairsResult all_pairs_line_of_sight(const Tracer& tracer, const Mesh& mesh, s
           which[n++] = t;
         }
         traced.fetch_add(n);
-        // The half at the observer first; the half at the target only where that one is clear.
-        tracer.occluded(std::span<const Ray>(rays.data(), n), std::span<std::uint8_t>(occluded.data(), n));
+        // The half at the observer first (one origin for the tile); the half at the target only
+        // where that one is clear.
+        tracer.occluded_from_origin(std::span<const Ray>(rays.data(), n), std::span<std::uint8_t>(occluded.data(), n));
         std::size_t m = 0;
         for (std::size_t k = 0; k < n; ++k) {
           if (occluded[k]) {

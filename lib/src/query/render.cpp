@@ -234,7 +234,7 @@ TileStats render_tile(const SurfaceContext& ctx, int tx, int ty, Canvas& canvas,
       }
     }
     std::vector<std::uint8_t> occ(ao_rays.size());
-    ctx.tracer->occluded(ao_rays, occ);
+    ctx.tracer->occluded_from_origin(ao_rays, occ);  // each sub-pixel's rays share its hit point
     stats.ao = ao_rays.size();
     std::vector<std::uint32_t> open(n_pixels, 0), cast(n_pixels, 0);
     for (std::size_t k = 0; k < ao_rays.size(); ++k) {

@@ -60,7 +60,8 @@ VisibilityResult visibility(const Tracer& tracer, const Mesh& mesh, std::span<co
         // The half at the vertex first (blockers near a surface are the common case), the half
         // at the viewpoint only where that one is clear.
         const auto flush = [&] {
-          tracer.occluded(std::span<const Ray>(rays.data(), n), std::span<std::uint8_t>(occluded.data(), n));
+          // The halves at the vertex share its origin; the halves at the viewpoints do not.
+          tracer.occluded_from_origin(std::span<const Ray>(rays.data(), n), std::span<std::uint8_t>(occluded.data(), n));
           std::size_t m = 0;
           for (std::size_t k = 0; k < n; ++k) {
             if (occluded[k]) continue;
