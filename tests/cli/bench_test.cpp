@@ -5,6 +5,8 @@
 #include <nlohmann/json.hpp>
 
 #include <fstream>
+#include <set>
+#include <string>
 
 namespace quadvis {
 namespace {
@@ -34,6 +36,50 @@ TEST(CliBench, BackendsTraceIdenticalRaysAndAgreeRayByRay) {
       EXPECT_EQ(b["ao_occluded_hits"], ref["ao_occluded_hits"]) << b["name"];
     }
   }
+}
+
+// Every row the quad-BVH and (when built with it) Embree contribute, the packet rows among
+// them, and the whole ao job timed per tracer with AO values identical to the bit.
+TEST(CliBench, PacketRowsAndEndToEndJobsAgreeWithTheSingleRayAnswers) {
+  test::TempDir dir;
+  const auto json = dir / "bench.json";
+  const auto r = test::run_quadvis({"bench", test::data_file("city_block.off").string(), "--samples", "16",
+                                    "--max-rays", "20000", "--repeat", "2", "--backends", "qbvh,embree",
+                                    "--end-to-end", "--json", json.string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  std::ifstream in(json);
+  const auto m = nlohmann::json::parse(in)["meshes"][0];
+  std::set<std::string> names;
+  for (const auto& b : m["backends"]) {
+    names.insert(b["name"].get<std::string>());
+    EXPECT_EQ(b["disagreements"]["ao_occluded"], 0) << b["name"];
+    EXPECT_EQ(b["disagreements"]["los"], 0) << b["name"];
+    EXPECT_EQ(b["ao_occluded_hits"], m["backends"][0]["ao_occluded_hits"]) << b["name"];
+    EXPECT_GT(b["build_ms"].get<double>(), 0.0) << b["name"];
+  }
+  EXPECT_TRUE(names.count("qbvh-sse41-packet")) << r.out;
+  const bool embree = names.count("embree") != 0;
+  if (embree) {
+    for (const char* n : {"embree-packet8", "embree-packet16", "embree-medium"}) EXPECT_TRUE(names.count(n)) << n;
+    for (const auto& b : m["backends"]) EXPECT_GT(b["occluded_1t_vs_embree_packet16"].get<double>(), 0.0) << b["name"];
+  }
+  const auto& e = m["end_to_end"];
+  EXPECT_EQ(e["samples"], 16);
+  EXPECT_GT(e["points"].get<long>(), 0);
+  EXPECT_GT(e["load_seconds"].get<double>(), 0.0);
+  EXPECT_EQ(e["ao_differing_points"], 0);
+  ASSERT_EQ(e["jobs"].size(), embree ? 3u : 1u);
+  EXPECT_EQ(e["jobs"][0]["tracer"].get<std::string>().rfind("qbvh-", 0), 0u);
+  for (const auto& j : e["jobs"]) {
+    double parts = e["load_seconds"].get<double>();
+    for (const char* k : {"build_seconds", "trace_seconds", "write_seconds"}) {
+      EXPECT_GT(j[k].get<double>(), 0.0) << j["tracer"] << " " << k;
+      parts += j[k].get<double>();
+    }
+    EXPECT_DOUBLE_EQ(j["total_seconds"].get<double>(), parts) << j["tracer"];
+  }
+  EXPECT_NE(r.out.find("end to end"), std::string::npos) << r.out;
 }
 
 TEST(CliBench, UnknownBackendAndBadCountsExitTwo) {

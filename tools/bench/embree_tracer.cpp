@@ -67,7 +67,7 @@ RTCRay to_rtc(const Ray& r) {
 
 }  // namespace
 
-EmbreeTracer::EmbreeTracer(const Mesh& mesh) : impl_(std::make_unique<Impl>()) {
+EmbreeTracer::EmbreeTracer(const Mesh& mesh, EmbreeQuality quality) : impl_(std::make_unique<Impl>()) {
   impl_->mesh = &mesh;
   impl_->device = rtcNewDevice(nullptr);
   if (!impl_->device) throw std::runtime_error("embree: rtcNewDevice failed");
@@ -75,7 +75,7 @@ EmbreeTracer::EmbreeTracer(const Mesh& mesh) : impl_(std::make_unique<Impl>()) {
   const auto start = std::chrono::steady_clock::now();
   impl_->scene = rtcNewScene(impl_->device);
   rtcSetSceneFlags(impl_->scene, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION));
-  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneBuildQuality(impl_->scene, quality == EmbreeQuality::high ? RTC_BUILD_QUALITY_HIGH : RTC_BUILD_QUALITY_MEDIUM);
   RTCGeometry geom = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
   // Shared buffers would tie Embree's padding rules to our arrays; copy into its own.
   auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,

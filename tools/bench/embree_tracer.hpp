@@ -12,10 +12,14 @@
 
 namespace quadvis::bench {
 
+/// RTC_BUILD_QUALITY_MEDIUM (Embree's default: binned SAH) or _HIGH (adds spatial splits: a
+/// slower build, a tree that traces faster).
+enum class EmbreeQuality { medium, high };
+
 class EmbreeTracer final : public Tracer {
 public:
   /// Builds the scene (Embree's builder uses every core; pin with taskset to time one).
-  explicit EmbreeTracer(const Mesh& mesh);
+  explicit EmbreeTracer(const Mesh& mesh, EmbreeQuality quality = EmbreeQuality::high);
   ~EmbreeTracer() override;
   using Tracer::intersect;
   using Tracer::occluded;

@@ -112,8 +112,8 @@ std::vector<float> flatten(const std::vector<Vec3f>& v) {
   return out;
 }
 
-/// The mesh with its results, as .vtp holds them; `max_distance` as the user gave it (the tracer's
-/// float would show 0.9 as 0.899999976).
+}  // namespace
+
 io::PolyData ao_polydata(const Mesh& mesh, const AoOptions& ao, double max_distance, const AoResult& result) {
   io::PolyData data = io::to_polydata(mesh);
   // One tuple per polygon with --per-face: the polys are the only cells, so cell k = polygon k.
@@ -133,6 +133,7 @@ io::PolyData ao_polydata(const Mesh& mesh, const AoOptions& ao, double max_dista
   return data;
 }
 
+namespace {
 
 void write_ao_csv(const fs::path& out, const AoOptions& ao, const AoResult& result) {
   io::write_csv(out, [&](io::CsvWriter& csv) {

@@ -18,7 +18,10 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <bit>
 #include <fstream>
 #include <functional>
 #include <random>
@@ -37,23 +40,38 @@ struct BenchOptions {
   std::string json;
   std::string backends = "qbvh,bvh2,cgal,embree";
   bool quiet = false;
+  bool end_to_end = false;
 };
 
 struct Backend {
   std::string name;
-  std::unique_ptr<Tracer> tracer;
+  std::shared_ptr<const Tracer> tracer;  ///< shared by the rows that trace one structure
   double build_ms = 0;
   double bytes_per_triangle = -1;  ///< the tracer's own structure (see run_bench's table note)
   double bytes_per_triangle_with_mesh = -1;  ///< and the Mesh's arrays, per mesh triangle
   long long inner_nodes = -1, max_depth = -1;
   std::size_t ray_limit = 0;  // 0: all rays
-  // Occluded through a different entry point (Embree's packets); empty: tracer->occluded.
+  // Occluded through a different entry point (packets); empty: tracer->occluded.
   std::function<void(std::span<const Ray>, std::span<std::uint8_t>)> occluded;
 };
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
+}
+
+/// `build` run `repeat` times: the last structure, and the median of the times `ms` reports.
+template <class Build, class Ms>
+auto median_build(unsigned repeat, Build build, Ms ms, double& median_ms) {
+  std::vector<double> times;
+  auto made = build();
+  times.push_back(ms(*made));
+  for (unsigned r = 1; r < repeat; ++r) {
+    made = build();
+    times.push_back(ms(*made));
+  }
+  median_ms = median(times);
+  return made;
 }
 
 // Mrays/s of `trace` over `rays` on one thread (serial) or on all (TBB chunks), median of
@@ -110,7 +128,7 @@ std::vector<Ray> los_workload(const Mesh& mesh, std::size_t n) {
   return rays;
 }
 
-std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, std::size_t cgal_rays,
+std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, std::size_t cgal_rays, unsigned repeat,
                                    std::vector<std::string>& notes) {
   (void)notes;  // only written when Embree is absent
   std::vector<Backend> out;
@@ -127,20 +145,26 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
       for (Isa isa : available_isas()) {
         Backend b;
         b.name = std::string("qbvh-") + isa_name(isa);
-        auto q = Qbvh::build(mesh, {}, isa);
-        b.build_ms = q->stats().build_ms;
+        std::shared_ptr<const Qbvh> q = median_build(
+            repeat, [&] { return Qbvh::build(mesh, {}, isa); }, [](const Qbvh& t) { return t.stats().build_ms; },
+            b.build_ms);
         b.bytes_per_triangle = q->stats().bytes_per_triangle();
         b.bytes_per_triangle_with_mesh = with_mesh(q->stats().node_bytes + q->stats().triangle_bytes);
         b.inner_nodes = (long long)q->stats().inner_nodes;
         b.max_depth = (long long)q->stats().max_leaf_depth;
-        b.tracer = std::move(q);
+        b.tracer = q;
+        out.push_back(b);
+        if (isa == Isa::scalar) continue;  // the reference's packets would only measure the reference
+        // The same tree through occluded_from_origin: runs of rays sharing an origin as packets.
+        b.name += "-packet";
+        b.occluded = [q](std::span<const Ray> r, std::span<std::uint8_t> o) { q->occluded_from_origin(r, o); };
         out.push_back(std::move(b));
       }
     } else if (name == "bvh2") {
       Backend b;
       b.name = "bvh2";
-      auto t = Bvh2::build(mesh);
-      b.build_ms = t->stats().build_ms;
+      std::shared_ptr<const Bvh2> t = median_build(
+          repeat, [&] { return Bvh2::build(mesh); }, [](const Bvh2& x) { return x.stats().build_ms; }, b.build_ms);
       b.bytes_per_triangle = t->stats().bytes_per_triangle();
       b.bytes_per_triangle_with_mesh = with_mesh(t->stats().node_bytes + t->stats().triangle_bytes);
       b.inner_nodes = (long long)t->stats().inner_nodes;
@@ -157,26 +181,26 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
       out.push_back(std::move(b));
     } else if (name == "embree") {
 #ifdef QUADVIS_HAVE_EMBREE
-      auto e = std::make_shared<bench::EmbreeTracer>(mesh);
-      for (int width : {1, 8, 16}) {
-        Backend b;
-        b.name = width == 1 ? "embree" : fmt::format("embree-packet{}", width);
-        b.build_ms = e->build_ms();
-        b.bytes_per_triangle = double(e->memory_bytes()) / double(std::max<std::size_t>(1, mesh.triangle_count()));
-        b.bytes_per_triangle_with_mesh = with_mesh(e->memory_bytes());
-        // The packet variants share the one scene; only their occluded entry point differs.
-        struct Shared final : Tracer {
-          std::shared_ptr<bench::EmbreeTracer> e;
-          void occluded(std::span<const Ray> r, std::span<std::uint8_t> o) const override { e->occluded(r, o); }
-          void intersect(std::span<const Ray> r, std::span<Hit> o) const override { e->intersect(r, o); }
-          std::string name() const override { return "embree"; }
-        };
-        auto s = std::make_unique<Shared>();
-        s->e = e;
-        b.tracer = std::move(s);
-        if (width > 1)
-          b.occluded = [e, width](std::span<const Ray> r, std::span<std::uint8_t> o) { e->occluded_packets(r, o, width); };
-        out.push_back(std::move(b));
+      // "embree": the high-quality tree (spatial splits), Embree's fastest to trace, with its
+      // single-ray and packet calls; "embree-medium": its default binned-SAH build, single rays.
+      for (const bench::EmbreeQuality quality : {bench::EmbreeQuality::high, bench::EmbreeQuality::medium}) {
+        const bool high = quality == bench::EmbreeQuality::high;
+        double build_ms = 0;
+        std::shared_ptr<const bench::EmbreeTracer> e = median_build(
+            repeat, [&] { return std::make_unique<bench::EmbreeTracer>(mesh, quality); },
+            [](const bench::EmbreeTracer& x) { return x.build_ms(); }, build_ms);
+        for (int width : {1, 8, 16}) {
+          if (!high && width > 1) continue;
+          Backend b;
+          b.name = std::string(high ? "embree" : "embree-medium") + (width == 1 ? "" : fmt::format("-packet{}", width));
+          b.build_ms = build_ms;
+          b.bytes_per_triangle = double(e->memory_bytes()) / double(std::max<std::size_t>(1, mesh.triangle_count()));
+          b.bytes_per_triangle_with_mesh = with_mesh(e->memory_bytes());
+          b.tracer = e;
+          if (width > 1)
+            b.occluded = [e, width](std::span<const Ray> r, std::span<std::uint8_t> o) { e->occluded_packets(r, o, width); };
+          out.push_back(std::move(b));
+        }
       }
 #else
       notes.push_back("embree: not found at configure time (apt-get install libembree-dev), skipped");
@@ -186,6 +210,80 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
     }
   }
   return out;
+}
+
+/// --end-to-end: the job `quadvis ao MESH -o OUT.vtp --samples S` runs, with each tracer in turn:
+/// build, AO of every point on all threads (through occluded_from_origin, as `ao` calls it: the
+/// quad-BVH's packets, Embree's rtcOccluded1), the .vtp write (to a temporary file, removed). The
+/// mesh is read once (`load_seconds`), the same import for every tracer, and counted in each
+/// total. Once, not repeated: these are the seconds a user waits. Returns the number of points
+/// whose AO differs from the quad-BVH's (each difference an error).
+std::size_t end_to_end(const std::string& path, const Mesh& mesh, double load_seconds, unsigned samples, bool quiet,
+                       nlohmann::json& mesh_json) {
+  AoOptions ao_opt;
+  ao_opt.samples = samples;
+  struct Job {
+    std::string tracer;
+    double build_s = 0, trace_s = 0, write_s = 0;
+  };
+  std::vector<Job> jobs;
+  std::vector<float> reference;
+  std::size_t differing = 0;
+  std::size_t points = 0;
+  const std::filesystem::path out =
+      std::filesystem::temp_directory_path() / fmt::format("quadvis-bench-{}.vtp", std::uint64_t(::getpid()));
+  const auto run = [&](const std::string& name, const std::function<std::unique_ptr<Tracer>()>& build) {
+    Job job{name};
+    auto start = std::chrono::steady_clock::now();
+    const std::unique_ptr<Tracer> tracer = build();
+    job.build_s = seconds_since(start);
+    start = std::chrono::steady_clock::now();
+    const AoResult result = ambient_occlusion(*tracer, mesh, ao_opt);
+    job.trace_s = seconds_since(start);
+    start = std::chrono::steady_clock::now();
+    io::write_vtp(out, ao_polydata(mesh, ao_opt, std::numeric_limits<double>::infinity(), result));
+    job.write_s = seconds_since(start);
+    std::filesystem::remove(out);
+    points = result.ao.size();
+    if (reference.empty()) {
+      reference = result.ao;
+    } else {
+      std::size_t d = 0;
+      for (std::size_t i = 0; i < reference.size(); ++i) d += std::bit_cast<std::uint32_t>(reference[i]) != std::bit_cast<std::uint32_t>(result.ao[i]);
+      if (d)
+        fmt::print(stderr, "quadvis: error: {}: end to end, {} gives another AO than {} at {} of {} points\n", path, name,
+                   jobs.front().tracer, d, points);
+      differing += d;
+    }
+    jobs.push_back(job);
+  };
+  const Isa isa = default_isa();
+  run(std::string("qbvh-") + isa_name(isa), [&] { return Qbvh::build(mesh, {}, isa); });
+#ifdef QUADVIS_HAVE_EMBREE
+  run("embree", [&] { return std::make_unique<bench::EmbreeTracer>(mesh, bench::EmbreeQuality::high); });
+  run("embree-medium", [&] { return std::make_unique<bench::EmbreeTracer>(mesh, bench::EmbreeQuality::medium); });
+#endif
+  const auto total = [&](const Job& j) { return load_seconds + j.build_s + j.trace_s + j.write_s; };
+  const Job* embree = nullptr;
+  for (const Job& j : jobs)
+    if (j.tracer == "embree") embree = &j;
+  nlohmann::json e{{"samples", samples}, {"points", points}, {"load_seconds", load_seconds}, {"jobs", nlohmann::json::array()}};
+  for (const Job& j : jobs)
+    e["jobs"].push_back({{"tracer", j.tracer}, {"build_seconds", j.build_s}, {"trace_seconds", j.trace_s},
+                         {"write_seconds", j.write_s}, {"total_seconds", total(j)},
+                         {"speed_vs_embree", embree ? total(*embree) / total(j) : 0.0}});
+  e["ao_differing_points"] = differing;
+  mesh_json["end_to_end"] = e;
+  if (!quiet) {
+    fmt::print("  end to end (quadvis ao -o OUT.vtp, {} samples, {} points): load {:.3f} s, the same for every tracer\n",
+               samples, points, load_seconds);
+    fmt::print("  {:<20}{:>9}{:>9}{:>9}{:>9} | {:>9}\n", "tracer", "build s", "trace s", "write s", "total s", "vs embree");
+    for (const Job& j : jobs)
+      fmt::print("  {:<20}{:>9.3f}{:>9.3f}{:>9.3f}{:>9.3f} | {:>9}\n", j.tracer, j.build_s, j.trace_s, j.write_s, total(j),
+                 embree ? fmt::format("{:.2f}x", total(*embree) / total(j)) : std::string("-"));
+    fmt::print("  (vs embree: Embree's total time over this one's; above 1 is faster)\n");
+  }
+  return differing;
 }
 
 /// What the backends of --backends keep at once over one mesh, and the workloads' rays, for the
@@ -214,9 +312,11 @@ int run_bench(const BenchOptions& opt) {
                         {"meshes", nlohmann::json::array()}};
   int status = 0;
   for (const std::string& path : opt.meshes) {
+    const auto load_start = std::chrono::steady_clock::now();
     const Mesh mesh = read_traceable_mesh(path, bench_trees(opt));
+    const double load_seconds = seconds_since(load_start);
     std::vector<std::string> notes;
-    std::vector<Backend> backends = make_backends(mesh, opt.backends, opt.cgal_rays, notes);
+    std::vector<Backend> backends = make_backends(mesh, opt.backends, opt.cgal_rays, opt.repeat, notes);
     const std::vector<Ray> ao = ao_workload(mesh, opt.samples, opt.max_rays);
     const std::vector<Ray> los = los_workload(mesh, std::min<std::size_t>(opt.max_rays, ao.size()));
     if (!opt.quiet)
@@ -301,26 +401,34 @@ int run_bench(const BenchOptions& opt) {
                                        {"los_hits", los_hits},
                                        {"disagreements", {{"ao_occluded", occ_diff}, {"ao_closest", hit_diff}, {"los", los_diff}}}});
     }
-    // Ratios to Embree's single-ray calls, computed in this run.
-    const Row* embree = nullptr;
-    for (const Row& r : rows)
+    // Ratios to Embree's single-ray calls and to its 16-ray packets, computed in this run.
+    const Row *embree = nullptr, *embree16 = nullptr;
+    for (const Row& r : rows) {
       if (r.name == "embree") embree = &r;
+      if (r.name == "embree-packet16") embree16 = &r;
+    }
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      const Row& r = rows[i];
+      mesh_json["backends"][i]["occluded_1t_vs_embree"] = embree ? r.occ1 / embree->occ1 : 0.0;
+      mesh_json["backends"][i]["occluded_1t_vs_embree_packet16"] = embree16 ? r.occ1 / embree16->occ1 : 0.0;
+      mesh_json["backends"][i]["closest_1t_vs_embree"] = embree && r.hit1 > 0 ? r.hit1 / embree->hit1 : 0.0;
+    }
     if (!opt.quiet) {
-      fmt::print("  {:<16}{:>9}{:>8}{:>9}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>8}\n", "backend",
-                 "build ms", "B/tri", "+mesh", "nodes", "depth", "occ 1T", "occ NT", "hit 1T", "hit NT", "los 1T", "los NT", "vs embree");
+      fmt::print("  {:<20}{:>9}{:>8}{:>9}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>8}\n", "backend",
+                 "build ms", "B/tri", "+mesh", "nodes", "depth", "occ 1T", "occ NT", "hit 1T", "hit NT", "los 1T", "los NT",
+                 "vs embree", "vs e16");
       for (std::size_t i = 0; i < rows.size(); ++i) {
         const Row& r = rows[i];
         const Backend& b = backends[i];
         auto num = [](double v) { return v > 0 ? fmt::format("{:.2f}", v) : std::string("-"); };
-        fmt::print("  {:<16}{:>9.1f}{:>8}{:>9}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>8}\n", r.name,
+        fmt::print("  {:<20}{:>9.1f}{:>8}{:>9}{:>8}{:>7} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>9} | {:>9}{:>8}\n", r.name,
                    b.build_ms, b.bytes_per_triangle >= 0 ? fmt::format("{:.1f}", b.bytes_per_triangle) : "-",
                    b.bytes_per_triangle_with_mesh >= 0 ? fmt::format("{:.1f}", b.bytes_per_triangle_with_mesh) : "-",
                    b.inner_nodes >= 0 ? fmt::format("{}", b.inner_nodes) : "-",
                    b.max_depth >= 0 ? fmt::format("{}", b.max_depth) : "-", num(r.occ1), num(r.occn), num(r.hit1),
                    num(r.hitn), num(r.los1), num(r.losn),
-                   embree ? fmt::format("{:.2f}x", r.occ1 / embree->occ1) : std::string("-"));
-        mesh_json["backends"][i]["occluded_1t_vs_embree"] = embree ? r.occ1 / embree->occ1 : 0.0;
-        mesh_json["backends"][i]["closest_1t_vs_embree"] = embree && r.hit1 > 0 ? r.hit1 / embree->hit1 : 0.0;
+                   embree ? fmt::format("{:.2f}x", r.occ1 / embree->occ1) : std::string("-"),
+                   embree16 ? fmt::format("{:.2f}x", r.occ1 / embree16->occ1) : std::string("-"));
       }
       fmt::print("  (Mrays/s, median of {}; occ = AO any-hit, hit = AO closest hit, los = segments; cgal on the first "
                  "{} rays of each workload)\n",
@@ -330,6 +438,8 @@ int run_bench(const BenchOptions& opt) {
                  "mesh's arrays, {:.1f} B/tri here, which every tracer needs beside it)\n",
                  double(mesh_bytes(mesh)) / double(std::max<std::size_t>(1, mesh.triangle_count())));
     }
+    backends.clear();  // before the end-to-end jobs build their own
+    if (opt.end_to_end && end_to_end(path, mesh, load_seconds, opt.samples, opt.quiet, mesh_json)) status = 1;
     record["meshes"].push_back(mesh_json);
   }
   if (!opt.json.empty()) {
@@ -358,6 +468,8 @@ void add_bench(CLI::App& app, Runner& run) {
   cmd->add_option("--json", opt->json, "write the full record as JSON to FILE");
   cmd->add_option("--backends", opt->backends, "comma-separated: qbvh,bvh2,cgal,embree");
   cmd->add_flag("--quiet", opt->quiet, "no table on stdout");
+  cmd->add_flag("--end-to-end", opt->end_to_end,
+                "also time the whole ao job (load, build, AO of every point, .vtp write) with the quad-BVH and with Embree");
   cmd->callback([opt, &run] { run = [opt] { return run_bench(*opt); }; });
 }
 

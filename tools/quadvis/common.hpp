@@ -1,6 +1,8 @@
 #pragma once
 // What every subcommand shares: thread limits, the progress bar, loading a mesh and its tree.
+#include <quadvis/ao.hpp>
 #include <quadvis/bvh.hpp>
+#include <quadvis/io.hpp>
 #include <quadvis/los.hpp>
 #include <quadvis/memory.hpp>
 #include <quadvis/mesh.hpp>
@@ -77,6 +79,10 @@ Mesh read_mesh_within_memory(const std::filesystem::path& path, const JobTrees& 
 /// read_mesh_within_memory, then check_traceable_scale: how every command that traces a mesh
 /// (ao, los, visibility, check, build, render, bench) reads it.
 Mesh read_traceable_mesh(const std::filesystem::path& path, const JobTrees& trees = {});
+
+/// The mesh with its AO results as `ao -o OUT.vtp` writes them; `max_distance` as the user gave it
+/// (the tracer's float would show 0.9 as 0.899999976). Defined in cmd_ao.cpp; bench writes it too.
+io::PolyData ao_polydata(const Mesh& mesh, const AoOptions& ao, double max_distance, const AoResult& result);
 
 /// A mesh and its quad-BVH, with the time each took.
 struct Scene {
