@@ -221,6 +221,11 @@ TEST(CliBuild, DamagedFilesAreRefusedByEveryCommand) {
   };
   for (const auto& [file, message] : cases)
     for (const auto& args : query_commands(city(), file)) expect_refused(args, dir, file, message);
+  // Refused before the mesh is read (an import can take minutes): with a mesh that cannot be
+  // read either, the message names the .qbvh.
+  dir.write("broken.off", "OFF\n3 1 0\n0 0 0\n");
+  for (const auto& [file, message] : cases)
+    for (const auto& args : query_commands("broken.off", file)) expect_refused(args, dir, file, message);
   // info on a damaged file alone.
   for (const auto& [file, message] : cases) expect_refused({"info", file}, dir, file, message);
 }

@@ -93,6 +93,7 @@ int run_info(const InfoOptions& opt) {
   trees.qbvh_mapped = !opt.bvh.empty();
   trees.bvh2 = 1;
   trees.writes_mesh = false;
+  precheck_bvh_file(opt.bvh);
   const Mesh mesh = read_mesh_within_memory(opt.mesh, trees);
   // What a run holds to trace the mesh: the tree's nodes and triangle blocks and the Mesh's arrays
   // (positions, triangles, triangle → polygon, polygon offsets and indices, normals), per triangle

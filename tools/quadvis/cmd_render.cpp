@@ -356,6 +356,7 @@ int run_render(const RenderCliOptions& opt) {
     if (extension_of(o) != ".vtp") throw InputError(o + ": --overlay takes a .vtp file (lines and points are drawn)");
 
   const ThreadLimit limit(opt.threads);
+  precheck_bvh_file(opt.bvh);
   const auto load_start = std::chrono::steady_clock::now();
   Source input = read_source(opt.input, true);
   const bool input_has_surface = !input.mesh.triangles.empty();

@@ -102,6 +102,10 @@ Mesh read_traceable_mesh(const std::filesystem::path& path, const JobTrees& tree
   return mesh;
 }
 
+void precheck_bvh_file(const std::string& bvh_file) {
+  if (!bvh_file.empty()) (void)read_qbvh_info(bvh_file);
+}
+
 Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file, std::uint64_t other_bytes) {
   Scene s;
   const auto t0 = std::chrono::steady_clock::now();
@@ -109,6 +113,7 @@ Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_
   trees.qbvh_built = bvh_file.empty() ? 1 : 0;
   trees.qbvh_mapped = !bvh_file.empty();
   trees.other_bytes = other_bytes;
+  precheck_bvh_file(bvh_file);
   s.mesh = read_traceable_mesh(mesh_path, trees);
   s.load_seconds = seconds_since(t0);
   const auto t1 = std::chrono::steady_clock::now();

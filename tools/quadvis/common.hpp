@@ -84,6 +84,11 @@ Mesh read_traceable_mesh(const std::filesystem::path& path, const JobTrees& tree
 /// (the tracer's float would show 0.9 as 0.899999976). Defined in cmd_ao.cpp; bench writes it too.
 io::PolyData ao_polydata(const Mesh& mesh, const AoOptions& ao, double max_distance, const AoResult& result);
 
+/// --bvh FILE (when not empty): everything about the file that needs no mesh (read_qbvh_info),
+/// checked before a mesh import that can take minutes, so a damaged or foreign file is refused
+/// first; load_qbvh checks it again against the mesh. Throws InputError "<FILE>: ...".
+void precheck_bvh_file(const std::string& bvh_file);
+
 /// A mesh and its quad-BVH, with the time each took.
 struct Scene {
   Mesh mesh;
