@@ -11,6 +11,9 @@ file(GLOB QUADVIS_CHECK_SOURCES CONFIGURE_DEPENDS src/check/*.cpp)
 configure_file(src/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/quadvis/version.hpp @ONLY)
 
 add_library(quadvis_core STATIC ${QUADVIS_CORE_SOURCES})
+# The AVX2 packet kernels: their own flags, run only where the CPU has AVX2 (simd/isa.cpp).
+# -mavx2 adds no FMA, and the target's -ffp-contract=off still applies (the file checks __FMA__).
+set_source_files_properties(src/bvh/kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
 target_include_directories(quadvis_core
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
          $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/generated>

@@ -12,10 +12,13 @@
 
 namespace quadvis {
 
-/// Which traversal kernels run. `scalar` is the reference (plain loops over 4 lanes);
-/// `sse41` the SSE4.1 kernels. The default is the best this CPU runs, overridden by the
-/// environment variable QUADVIS_ISA=scalar|sse41 so tests and users can force a path.
-enum class Isa { scalar, sse41 };
+/// Which traversal kernels run. `scalar` is the reference (plain loops over 4 lanes; its
+/// occluded_from_origin runs the packet loop over plain 8-lane arrays); `sse41` the SSE4.1
+/// kernels; `avx2` the SSE4.1 single-ray kernels plus 8-ray AVX2 packets for
+/// occluded_from_origin (only where the CPU has AVX2). The default is the best this CPU runs,
+/// overridden by the environment variable QUADVIS_ISA=scalar|sse41|avx2 so tests and users can
+/// force a path.
+enum class Isa { scalar, sse41, avx2 };
 const char* isa_name(Isa isa);
 /// Every path this build has and this CPU can run, reference first.
 std::vector<Isa> available_isas();
@@ -24,7 +27,9 @@ Isa default_isa();
 
 struct BuildOptions {
   unsigned max_leaf_size = 4;  ///< triangles per leaf at most (1..16)
-  unsigned bins = 16;          ///< SAH bins per axis
+  /// SAH bins per axis for ranges of 17–64 primitives; larger ranges use twice as many (at most
+  /// 64), ranges of up to 16 an exact sweep over their sorted centroids (build_binned_sah.cpp).
+  unsigned bins = 16;
 };
 
 /// The shape of a built tree, for `info` and the benchmark.
@@ -74,6 +79,9 @@ public:
   using Tracer::intersect;
   using Tracer::occluded;
   void occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
+  /// occluded()'s answers; with `avx2` (and the `scalar` reference), runs of rays sharing an
+  /// origin and skip rule are traced as packets of 8.
+  void occluded_from_origin(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
   void intersect(std::span<const Ray> rays, std::span<Hit> out) const override;
   std::string name() const override;
   const BvhStats& stats() const;

@@ -62,6 +62,7 @@ const bvh::KernelTable& bvh::kernels_for(Isa isa) {
   switch (isa) {
     case Isa::scalar: return bvh::kKernelsScalar;
     case Isa::sse41: return bvh::kKernelsSse41;
+    case Isa::avx2: return bvh::kKernelsAvx2;
   }
   throw std::invalid_argument("unknown ISA");
 }
@@ -95,6 +96,11 @@ std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options,
 void Qbvh::occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const {
   if (out.size() != rays.size()) throw std::invalid_argument("occluded: output size differs from ray count");
   impl_->kernels->occluded(impl_->view, rays.data(), out.data(), rays.size());
+}
+
+void Qbvh::occluded_from_origin(std::span<const Ray> rays, std::span<std::uint8_t> out) const {
+  if (out.size() != rays.size()) throw std::invalid_argument("occluded_from_origin: output size differs from ray count");
+  impl_->kernels->occluded_from_origin(impl_->view, rays.data(), out.data(), rays.size());
 }
 
 void Qbvh::intersect(std::span<const Ray> rays, std::span<Hit> out) const {

@@ -145,19 +145,23 @@ inline bool hit_t_double(double U, double V, double W, float Az, float Bz, float
 /// lane (AnyHit: returns at the first lane hit, and fills nothing). Lanes with an edge function
 /// exactly zero go through the double fallback — after the skip rule, because a ray leaving a
 /// vertex meets every triangle around it with two edge functions exactly zero.
-template <class Isa, bool AnyHit>
-[[gnu::always_inline]] inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float tfar, float* t_out,
-                              float* u_out, float* v_out) {
+///
+/// triangle_test_relative is the test from the block's vertices minus the origin, in the ray's
+/// permuted axes (A_k = tri.a[k] - origin[k], …), so that a packet of rays sharing an origin
+/// subtracts once per block (traverse_packet.hpp); `skipped` () gives skipped_lanes, called
+/// only when some lane is still a candidate.
+template <class Isa, bool AnyHit, class Skipped>
+[[gnu::always_inline]] inline unsigned triangle_test_relative(
+    const TraversalRay<Isa>& r, simd::VFloat4<Isa> Akx, simd::VFloat4<Isa> Aky, simd::VFloat4<Isa> Akz,
+    simd::VFloat4<Isa> Bkx, simd::VFloat4<Isa> Bky, simd::VFloat4<Isa> Bkz, simd::VFloat4<Isa> Ckx,
+    simd::VFloat4<Isa> Cky, simd::VFloat4<Isa> Ckz, const Skipped& skipped, float tfar, float* t_out, float* u_out,
+    float* v_out) {
   using VF = simd::VFloat4<Isa>;
   const geometry::WatertightRay& w = r.w;
-  const VF o_x = r.wo_x, o_y = r.wo_y, o_z = r.wo_z, sx = r.sx, sy = r.sy;
-  // Rows tri.a[k], tri.b[k], tri.c[k] by byte offset (a, b, c are adjacent 48-byte arrays).
-  const char* base = reinterpret_cast<const char*>(&tri);
-  const auto row = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
-  const VF Akz = row(r.off_kz) - o_z, Bkz = row(r.off_kz + 48) - o_z, Ckz = row(r.off_kz + 96) - o_z;
-  const VF Ax = (row(r.off_kx) - o_x) - sx * Akz, Ay = (row(r.off_ky) - o_y) - sy * Akz;
-  const VF Bx = (row(r.off_kx + 48) - o_x) - sx * Bkz, By = (row(r.off_ky + 48) - o_y) - sy * Bkz;
-  const VF Cx = (row(r.off_kx + 96) - o_x) - sx * Ckz, Cy = (row(r.off_ky + 96) - o_y) - sy * Ckz;
+  const VF sx = r.sx, sy = r.sy;
+  const VF Ax = Akx - sx * Akz, Ay = Aky - sy * Akz;
+  const VF Bx = Bkx - sx * Bkz, By = Bky - sy * Bkz;
+  const VF Cx = Ckx - sx * Ckz, Cy = Cky - sy * Ckz;
   const VF U = Cx * By - Cy * Bx;
   const VF V = Ax * Cy - Ay * Cx;
   const VF W = Bx * Ay - By * Ax;
@@ -170,7 +174,7 @@ template <class Isa, bool AnyHit>
   unsigned candidates = (nonneg | nonpos | zero_edge_v).movemask();
   if (!candidates) return 0;
   if (r.has_skip) {
-    candidates &= ~skipped_lanes(r, tri);
+    candidates &= ~skipped();
     if (!candidates) return 0;
   }
   const unsigned zero_edge = zero_edge_v.movemask();
@@ -204,6 +208,20 @@ template <class Isa, bool AnyHit>
   return hits;
 }
 
+template <class Isa, bool AnyHit>
+[[gnu::always_inline]] inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float tfar, float* t_out,
+                                                     float* u_out, float* v_out) {
+  using VF = simd::VFloat4<Isa>;
+  const VF o_x = r.wo_x, o_y = r.wo_y, o_z = r.wo_z;
+  // Rows tri.a[k], tri.b[k], tri.c[k] by byte offset (a, b, c are adjacent 48-byte arrays).
+  const char* base = reinterpret_cast<const char*>(&tri);
+  const auto row = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
+  return triangle_test_relative<Isa, AnyHit>(
+      r, row(r.off_kx) - o_x, row(r.off_ky) - o_y, row(r.off_kz) - o_z, row(r.off_kx + 48) - o_x,
+      row(r.off_ky + 48) - o_y, row(r.off_kz + 48) - o_z, row(r.off_kx + 96) - o_x, row(r.off_ky + 96) - o_y,
+      row(r.off_kz + 96) - o_z, [&r, &tri] { return skipped_lanes(r, tri); }, tfar, t_out, u_out, v_out);
+}
+
 /// Any hit (AnyHit = true: returns at the first hit) or closest hit (children visited near to
 /// far, pruned by the best t so far; ties between triangles broken by the lower id so the
 /// answer does not depend on traversal order).
@@ -216,14 +234,15 @@ template <class Isa, bool AnyHit>
 /// leaves and inner children alike go in entry-distance order, the nearest descended into, so a
 /// near leaf shrinks tfar before farther boxes are opened; popped entries farther than the best
 /// hit are dropped.
+///
+/// trace_from is the loop from the subtree `start` (a node index, or kLeafBit | first block with
+/// `start_blocks` blocks) of a valid ray: the packets (traverse_packet.hpp) finish a ray left
+/// alone in a subtree with it.
 template <class Isa, bool AnyHit>
-inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
+[[gnu::always_inline]] inline bool trace_from(const QbvhView& bvh, const TraversalRay<Isa>& r, float tfar, Hit* best,
+                                              std::uint32_t start, std::uint32_t start_blocks) {
   using VF = simd::VFloat4<Isa>;
-  if (!bvh.nodes) return false;
-  const TraversalRay<Isa> r(ray, bvh.mesh_positions, bvh.mesh_vertices);
-  if (!r.w.valid) return false;
-  float tfar = ray.tfar;
-  const VF tnear_v = VF::broadcast(ray.tnear);
+  const VF tnear_v = r.tnear;
   VF tfar_v = VF::broadcast(tfar);
   bool found = false;
 
@@ -238,8 +257,8 @@ inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
   alignas(16) float t[4], u[4], v[4];
   alignas(16) float entry_dist[4];
 
-  std::uint32_t cur = 0;        // the root
-  std::uint32_t cur_blocks = 0;
+  std::uint32_t cur = start;
+  std::uint32_t cur_blocks = start_blocks;
   for (;;) {
     if (!(cur & kLeafBit)) {
       const WideNode4& node = bvh.nodes[cur];
@@ -332,6 +351,14 @@ inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
       break;
     }
   }
+}
+
+template <class Isa, bool AnyHit>
+inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
+  if (!bvh.nodes) return false;
+  const TraversalRay<Isa> r(ray, bvh.mesh_positions, bvh.mesh_vertices);
+  if (!r.w.valid) return false;
+  return trace_from<Isa, AnyHit>(bvh, r, ray.tfar, best, 0, 0);  // from the root
 }
 
 template <class Isa>

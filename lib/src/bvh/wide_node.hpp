@@ -53,11 +53,21 @@ inline constexpr int kMaxBinaryDepth = 72;
 inline constexpr int kWideStackSize = 3 * kMaxBinaryDepth + 8;
 
 /// One ISA's kernels, exported by kernels_<isa>.cpp as a plain table of function pointers.
+/// occluded_from_origin: Tracer::occluded_from_origin's answers (occluded()'s, bit for bit), as
+/// packets of rays sharing an origin where the ISA has a packet kernel (traverse_packet.hpp).
 struct KernelTable {
   void (*occluded)(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n);
   void (*intersect)(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n);
+  void (*occluded_from_origin)(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n);
 };
 extern const KernelTable kKernelsScalar;
 extern const KernelTable kKernelsSse41;
+extern const KernelTable kKernelsAvx2;
+
+/// The SSE4.1 single-ray kernels (kernels_sse41.cpp) as plain functions, which the AVX2 table
+/// reuses: kernels_avx2.cpp must not instantiate them itself (an AVX-encoded copy could be the
+/// one the linker keeps for the SSE path).
+void occluded_sse41(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n);
+void intersect_sse41(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n);
 
 }  // namespace quadvis::bvh

@@ -10,6 +10,7 @@ const char* isa_name(Isa isa) {
   switch (isa) {
     case Isa::scalar: return "scalar";
     case Isa::sse41: return "sse41";
+    case Isa::avx2: return "avx2";
   }
   return "?";
 }
@@ -17,6 +18,8 @@ const char* isa_name(Isa isa) {
 std::vector<Isa> available_isas() {
   std::vector<Isa> isas{Isa::scalar};
   if (__builtin_cpu_supports("sse4.1")) isas.push_back(Isa::sse41);
+  // The AVX2 kernels are SSE4.1 ones plus AVX2 packets: both must be there.
+  if (__builtin_cpu_supports("sse4.1") && __builtin_cpu_supports("avx2")) isas.push_back(Isa::avx2);
   return isas;
 }
 

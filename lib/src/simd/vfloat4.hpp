@@ -14,6 +14,21 @@ struct Scalar {
 struct Sse41 {
   static constexpr int width = 4;
 };
+/// The AVX2 path: its 4-wide node and triangle tests are the SSE ones (VEX-encoded in the
+/// -mavx2 file), its packets 8 rays wide (vfloat8_avx2.hpp). A tag of its own, so that no
+/// template instantiated in kernels_avx2.cpp is also instantiated (with SSE flags) elsewhere:
+/// the linker keeps one copy of each, and an AVX copy must never reach an SSE-only CPU.
+struct Avx2 {
+  static constexpr int width = 4;
+};
+
+/// Tags whose VFloat4 is an __m128 (vfloat4_sse41.hpp).
+template <class Isa>
+inline constexpr bool kM128Lanes = false;
+template <>
+inline constexpr bool kM128Lanes<Sse41> = true;
+template <>
+inline constexpr bool kM128Lanes<Avx2> = true;
 
 template <class Isa>
 struct VFloat4;

@@ -1,6 +1,6 @@
 #pragma once
-// The SSE4.1 specialisation of VFloat4. Included only by kernel translation units compiled
-// for SSE4.1 (kernels_sse41.cpp), never by public headers.
+// The SSE4.1 specialisation of VFloat4 (tags Sse41 and Avx2). Included only by kernel translation
+// units (kernels_sse41.cpp, kernels_avx2.cpp), never by public headers.
 
 #include "simd/vfloat4.hpp"
 
@@ -8,8 +8,9 @@
 
 namespace quadvis::simd {
 
-template <>
-struct VFloat4<Sse41> {
+template <class Isa>
+  requires kM128Lanes<Isa>
+struct VFloat4<Isa> {
   __m128 m;
   static VFloat4 load(const float* p) { return {_mm_load_ps(p)}; }  // 16-byte aligned
   static VFloat4 broadcast(float x) { return {_mm_set1_ps(x)}; }

@@ -1,0 +1,246 @@
+#pragma once
+// Any-hit traversal of ray packets: up to eight rays that share their origin (bit for bit) and
+// their skip rule — one vertex's AO rays, one observer's sight lines — walk the quad-BVH
+// together, lane k of a VFloat8 being ray k. Written over two tags: Isa for the 4-wide pieces
+// (the node's plane differences, the single-ray triangle test of traverse.hpp) and PIsa for the
+// 8-ray lanes; kernels_scalar.cpp instantiates it with the Scalar reference, kernels_avx2.cpp
+// with AVX2.
+//
+// Every decision is the single-ray kernel's, lane by lane: the slab test performs box_test's
+// float operations in box_test's order, only with the plane minus the origin computed once per
+// node for the packet (the same subtraction the single ray does), and the leaves run
+// triangle_test_relative on each active ray with the block's vertices minus the origin computed
+// once per block. So each ray's answer is occluded()'s, bit for bit; only the visiting order
+// differs, which does not change an any-hit answer.
+
+#include "bvh/traverse.hpp"
+#include "simd/vfloat8.hpp"
+
+#include <bit>
+#include <cstddef>
+#include <cstdint>
+#include <new>
+
+namespace quadvis::bvh {
+
+/// Rays that may share a packet: the same origin bits and the same skip rule.
+template <class RayT>
+[[gnu::always_inline]] inline bool shares_origin_and_skip(const RayT& a, const RayT& b) {
+  return std::bit_cast<std::uint32_t>(a.origin.x) == std::bit_cast<std::uint32_t>(b.origin.x) &&
+         std::bit_cast<std::uint32_t>(a.origin.y) == std::bit_cast<std::uint32_t>(b.origin.y) &&
+         std::bit_cast<std::uint32_t>(a.origin.z) == std::bit_cast<std::uint32_t>(b.origin.z) &&
+         a.skip_vertex == b.skip_vertex && a.skip_triangle == b.skip_triangle;
+}
+
+/// A subtree reached by at most this many rays of a packet is traced ray by ray (trace_from):
+/// deep in the tree a packet's rays part, and eight lanes for one or two rays cost more than
+/// the single-ray loop. Callgrind on armadillo's AO rays (with the octant order below): 1 → 2
+/// saves 2% of the instructions, 3 another 1% (not visible in timings); added to the octant
+/// order at 1, it took the packets from 1.17x to about 1.35x the single-ray speed.
+inline constexpr int kAloneRays = 2;
+
+/// Traces rays[lane_ray[k]] for k < m (1 <= m <= 8; all sharing origin and skip rule) and
+/// writes their 0/1 answers to out[lane_ray[k]].
+template <class Isa, class PIsa>
+inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uint32_t* lane_ray, unsigned m,
+                            std::uint8_t* out) {
+  using VF = simd::VFloat4<Isa>;
+  using PF = simd::VFloat8<PIsa>;
+  using TR = TraversalRay<Isa>;
+  constexpr unsigned W = PF::width;
+  static_assert(W <= 8, "ray masks are 8 bits in the stack entries");
+
+  // Per ray: the single-ray constants (watertight setup, skip rule) for the leaves, and the
+  // slab test's 1/dir, tnear and tfar as packet lanes. Idle lanes (k >= m) get harmless finite
+  // values and are never in a mask.
+  alignas(TR) unsigned char storage[W * sizeof(TR)];
+  TR* tr = reinterpret_cast<TR*>(storage);
+  alignas(32) float ix[W], iy[W], iz[W], tn[W], tf[W];
+  unsigned active = 0;
+  for (unsigned k = 0; k < m; ++k) {
+    const Ray& ray = rays[lane_ray[k]];
+    out[lane_ray[k]] = 0;
+    TR* r = new (&tr[k]) TR(ray, bvh.mesh_positions, bvh.mesh_vertices);
+    ix[k] = 1.0f / ray.dir.x;  // TraversalRay's reciprocals, the same division
+    iy[k] = 1.0f / ray.dir.y;
+    iz[k] = 1.0f / ray.dir.z;
+    tn[k] = ray.tnear;
+    tf[k] = ray.tfar;
+    if (r->w.valid) active |= 1u << k;  // an invalid ray answers 0, as trace() does
+  }
+  for (unsigned k = m; k < W; ++k) ix[k] = iy[k] = iz[k] = tn[k] = tf[k] = 1.0f;
+  if (!active || !bvh.nodes) return;
+
+  const Vec3f o = rays[lane_ray[0]].origin;
+  const VF o_x = VF::broadcast(o.x), o_y = VF::broadcast(o.y), o_z = VF::broadcast(o.z);
+  const PF inv_x = PF::load(ix), inv_y = PF::load(iy), inv_z = PF::load(iz);
+  const PF tnear = PF::load(tn), tfar = PF::load(tf);
+  const PF far_scale = PF::broadcast(kRobustFarScale);
+
+  struct Entry {
+    std::uint32_t ref;     // inner node index, or kLeafBit | first block
+    std::uint32_t blocks;  // the leaf's block count
+    unsigned mask;         // the rays whose slab test hit it
+  };
+  Entry stack[kWideStackSize];
+  int top = 0;
+  unsigned done = 0;  // rays found occluded: they leave the packet
+  std::uint32_t cur = 0, cur_blocks = 0;
+  unsigned cur_mask = active;
+  for (;;) {
+    if (!(cur & kLeafBit)) {
+      const WideNode4& node = bvh.nodes[cur];
+      // The planes minus the origin, all four children at once; box_test's (plane - o) per ray.
+      alignas(16) float rel[6][4];
+      (VF::load(node.lo_x) - o_x).store(rel[0]);
+      (VF::load(node.hi_x) - o_x).store(rel[1]);
+      (VF::load(node.lo_y) - o_y).store(rel[2]);
+      (VF::load(node.hi_y) - o_y).store(rel[3]);
+      (VF::load(node.lo_z) - o_z).store(rel[4]);
+      (VF::load(node.hi_z) - o_z).store(rel[5]);
+      unsigned leaves = 0, inner = 0, hit[4] = {0, 0, 0, 0};
+      for (int c = 0; c < 4; ++c) {
+        if (node.child[c] == kEmptySlot) continue;  // its empty box is never hit anyway
+        // box_test lane by lane: the near plane is hi where 1/dir is negative (its sign bit,
+        // -0's -inf included), lo otherwise; then (plane - o) * (1/dir), and the same
+        // min/max operand order, so a NaN axis constrains nothing here either.
+        const PF lx = PF::broadcast(rel[0][c]), hx = PF::broadcast(rel[1][c]);
+        const PF ly = PF::broadcast(rel[2][c]), hy = PF::broadcast(rel[3][c]);
+        const PF lz = PF::broadcast(rel[4][c]), hz = PF::broadcast(rel[5][c]);
+        const PF near_x = select_by_sign(lx, hx, inv_x) * inv_x;
+        const PF near_y = select_by_sign(ly, hy, inv_y) * inv_y;
+        const PF near_z = select_by_sign(lz, hz, inv_z) * inv_z;
+        const PF far_x = select_by_sign(hx, lx, inv_x) * inv_x;
+        const PF far_y = select_by_sign(hy, ly, inv_y) * inv_y;
+        const PF far_z = select_by_sign(hz, lz, inv_z) * inv_z;
+        const PF entry = vmax(near_x, vmax(near_y, vmax(near_z, tnear)));
+        const PF exit = vmin(far_x, vmin(far_y, vmin(far_z, tfar))) * far_scale;
+        hit[c] = cmp_le(entry, exit) & cur_mask;
+        if (hit[c]) (node.child[c] & kLeafBit ? leaves : inner) |= 1u << c;
+      }
+      // Inner children below, leaves on top in lane order: leaves are tested first, as the
+      // single-ray any-hit loop does (the order changes no answer, only the work).
+      for (; inner; inner &= inner - 1) {
+        const int c = std::countr_zero(inner);
+        simd::prefetch(bvh.nodes + node.child[c]);
+        stack[top++] = {node.child[c], 0, hit[c]};
+      }
+      for (; leaves; leaves &= ~(1u << (31 - std::countl_zero(leaves)))) {
+        const int c = 31 - std::countl_zero(leaves);
+        stack[top++] = {node.child[c], node.blocks[c], hit[c]};
+      }
+    } else {
+      const Tri4* block = bvh.blocks + (cur & ~kLeafBit);
+      for (unsigned b = 0; b < cur_blocks && cur_mask; ++b) {
+        const Tri4& tri = block[b];
+        // The block's vertices minus the origin, laid out as Tri4's a, b, c (so each ray picks
+        // its permuted axes by the byte offsets it uses on a Tri4): triangle_test's row - o.
+        alignas(16) float rel[3][3][4];
+        (VF::load(tri.a[0]) - o_x).store(rel[0][0]);
+        (VF::load(tri.a[1]) - o_y).store(rel[0][1]);
+        (VF::load(tri.a[2]) - o_z).store(rel[0][2]);
+        (VF::load(tri.b[0]) - o_x).store(rel[1][0]);
+        (VF::load(tri.b[1]) - o_y).store(rel[1][1]);
+        (VF::load(tri.b[2]) - o_z).store(rel[1][2]);
+        (VF::load(tri.c[0]) - o_x).store(rel[2][0]);
+        (VF::load(tri.c[1]) - o_y).store(rel[2][1]);
+        (VF::load(tri.c[2]) - o_z).store(rel[2][2]);
+        const char* base = reinterpret_cast<const char*>(rel);
+        const auto row = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
+        // The skip rule is the packet's: its lanes are worked out once per block, when a ray
+        // first needs them.
+        unsigned skipped = 0;
+        bool skipped_known = false;
+        for (unsigned lanes = cur_mask; lanes; lanes &= lanes - 1) {
+          const int k = std::countr_zero(lanes);
+          const TR& r = tr[k];
+          const auto skip = [&] {
+            if (!skipped_known) {
+              skipped = skipped_lanes(r, tri);
+              skipped_known = true;
+            }
+            return skipped;
+          };
+          float unused[4];
+          if (triangle_test_relative<Isa, true>(r, row(r.off_kx), row(r.off_ky), row(r.off_kz), row(r.off_kx + 48),
+                                                row(r.off_ky + 48), row(r.off_kz + 48), row(r.off_kx + 96),
+                                                row(r.off_ky + 96), row(r.off_kz + 96), skip, r.w.tfar, unused, unused,
+                                                unused)) {
+            done |= 1u << k;
+            cur_mask &= ~(1u << k);
+            out[lane_ray[k]] = 1;
+          }
+        }
+      }
+      if (done == active) return;
+    }
+    // Pop the next entry that still has a ray not found occluded. A ray alone in its subtree
+    // finishes it with the single-ray loop: a packet of one would pay eight lanes for one.
+    for (;;) {
+      if (top == 0) return;
+      const Entry e = stack[--top];
+      cur_mask = e.mask & ~done;
+      if (!cur_mask) continue;
+      if (std::popcount(cur_mask) <= kAloneRays) {
+        for (unsigned lanes = cur_mask; lanes; lanes &= lanes - 1) {
+          const int k = std::countr_zero(lanes);
+          if (trace_from<Isa, true>(bvh, tr[k], tr[k].w.tfar, nullptr, e.ref, e.blocks)) {
+            done |= 1u << k;
+            out[lane_ray[k]] = 1;
+          }
+        }
+        if (done == active) return;
+        continue;
+      }
+      cur = e.ref;
+      cur_blocks = e.blocks;
+      break;
+    }
+  }
+}
+
+/// Tracer::occluded_from_origin: runs of consecutive rays sharing origin and skip rule, taken
+/// in chunks of at most 64, each chunk's rays ordered by direction octant (a stable counting
+/// sort on the three sign bits) and cut into packets of eight, the last partial: rays of one
+/// octant take the same side of every box, so they stay together longer down the tree (timed on
+/// armadillo's AO rays, whose consecutive samples spread around the normal: packets in sample
+/// order ran at 1.0x the single-ray speed, in octant order 1.17x; packets cut at octant borders
+/// instead of mixing two octants: 6% more instructions). A packet of one ray goes through the
+/// single-ray kernel.
+template <class Isa, class PIsa>
+void occluded_from_origin_batch(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
+  constexpr std::size_t W = simd::VFloat8<PIsa>::width;
+  constexpr std::size_t kChunk = 64;
+  std::uint32_t order[kChunk];
+  std::uint8_t octant[kChunk];
+  for (std::size_t i = 0; i < n;) {
+    std::size_t end = i + 1;
+    while (end < n && end - i < kChunk && shares_origin_and_skip(rays[end], rays[i])) ++end;
+    const std::size_t len = end - i;
+    if (len == 1) {
+      out[i] = trace<Isa, true>(bvh, rays[i], nullptr) ? 1 : 0;
+      i = end;
+      continue;
+    }
+    unsigned start[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+    for (std::size_t k = 0; k < len; ++k) {
+      const Vec3f d = rays[i + k].dir;
+      octant[k] = std::uint8_t((std::bit_cast<std::uint32_t>(d.x) >> 31) | ((std::bit_cast<std::uint32_t>(d.y) >> 31) << 1) |
+                               ((std::bit_cast<std::uint32_t>(d.z) >> 31) << 2));
+      ++start[octant[k] + 1];
+    }
+    for (int o = 1; o < 9; ++o) start[o] += start[o - 1];
+    for (std::size_t k = 0; k < len; ++k) order[start[octant[k]]++] = std::uint32_t(k);
+    for (std::size_t p = 0; p < len; p += W) {
+      const std::size_t m = len - p < W ? len - p : W;
+      if (m == 1) {
+        out[i + order[p]] = trace<Isa, true>(bvh, rays[i + order[p]], nullptr) ? 1 : 0;
+        continue;
+      }
+      occluded_packet<Isa, PIsa>(bvh, rays + i, order + p, unsigned(m), out + i);
+    }
+    i = end;
+  }
+}
+
+}  // namespace quadvis::bvh

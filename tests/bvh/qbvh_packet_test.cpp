@@ -1,0 +1,288 @@
+// Qbvh::occluded_from_origin (packets of rays sharing an origin, traverse_packet.hpp) against
+// Qbvh::occluded (the single-ray kernel) bit for bit, for every ISA this CPU runs: the scalar
+// reference instantiates the packet loop too, so its logic is tested on any CPU, and the AVX2
+// packets wherever the CPU has AVX2.
+#include "support/meshes.hpp"
+#include "support/rays.hpp"
+#include "support/real_meshes.hpp"
+
+#include <quadvis/ao.hpp>
+#include <quadvis/bvh.hpp>
+#include <quadvis/error.hpp>
+#include <quadvis/io.hpp>
+#include <quadvis/scenes.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace quadvis {
+namespace {
+
+struct Counts {
+  std::size_t rays = 0, occluded = 0;
+};
+
+// Traces `rays` through occluded() and occluded_from_origin() of a Qbvh per ISA; every answer
+// must be the same. Returns the counts of the first ISA, so callers can assert that the rays
+// test something (both answers occur).
+Counts expect_packets_match_single_rays(const Mesh& mesh, const std::vector<Ray>& rays, const std::string& what,
+                                        const BuildOptions& options = {}) {
+  Counts counts;
+  counts.rays = rays.size();
+  bool first = true;
+  for (Isa isa : available_isas()) {
+    const auto bvh = Qbvh::build(mesh, options, isa);
+    std::vector<std::uint8_t> single(rays.size(), 7), packet(rays.size(), 9);
+    bvh->occluded(rays, single);
+    bvh->occluded_from_origin(rays, packet);
+    std::size_t diff = 0, first_diff = rays.size();
+    for (std::size_t i = 0; i < rays.size(); ++i)
+      if (single[i] != packet[i]) {
+        if (!diff) first_diff = i;
+        ++diff;
+      }
+    EXPECT_EQ(diff, 0u) << what << ", " << bvh->name() << ": first at ray " << first_diff << " (single "
+                        << (first_diff < rays.size() ? int(single[first_diff]) : -1) << ")";
+    if (first) {
+      for (std::uint8_t o : single) counts.occluded += o;
+      first = false;
+    }
+  }
+  return counts;
+}
+
+void expect_both_answers(const Counts& c, const std::string& what) {
+  EXPECT_GT(c.occluded, 0u) << what << ": no ray occluded, the test would prove little";
+  EXPECT_LT(c.occluded, c.rays) << what << ": every ray occluded, the test would prove little";
+}
+
+std::vector<Ray> ao_rays(const Mesh& mesh, unsigned samples, bool per_face, std::size_t stride = 1) {
+  AoOptions opt;
+  opt.samples = samples;
+  opt.per_face = per_face;
+  const AoRayGenerator gen(mesh, opt);
+  std::vector<Ray> rays, point(samples);
+  for (std::size_t p = 0; p < gen.points(); p += stride) {
+    if (!gen.casts_rays(p)) continue;
+    gen.rays(p, point);
+    rays.insert(rays.end(), point.begin(), point.end());
+  }
+  return rays;
+}
+
+TEST(QbvhPacket, AoRaysOfGeneratedScenesMatchSingleRaysPerVertexAndPerFace) {
+  const std::vector<std::pair<std::string, Mesh>> scenes{
+      {"city_block", scenes::city_block(3, 10.0f, 12)}, {"torus", scenes::torus(2.0f, 0.7f, 24, 12)},
+      {"well", scenes::well(1.0f, 1.0f, 24)},           {"floor_with_wall", scenes::floor_with_wall(8)},
+      {"open_box", scenes::open_box(6)},                {"icosphere", scenes::icosphere(2)}};
+  for (const auto& [name, mesh] : scenes)
+    for (bool per_face : {false, true}) {
+      const std::string what = name + (per_face ? " per face" : " per vertex");
+      const Counts c = expect_packets_match_single_rays(mesh, ao_rays(mesh, 64, per_face), what);
+      if (name != "icosphere") expect_both_answers(c, what);  // a convex sphere's AO is 1 everywhere
+    }
+}
+
+TEST(QbvhPacket, AoRaysOfRealMeshesMatchSingleRays) {
+  std::size_t meshes = 0;
+  for (const char* name : {"armadillo.off", "elephant.off", "cow.off", "knot1.off"}) {
+    const auto path = test::real_mesh(name);
+    if (!path) continue;
+    const Mesh mesh = io::read_mesh(*path);
+    const std::size_t stride = std::max<std::size_t>(1, mesh.vertex_count() / 1500);
+    const Counts c = expect_packets_match_single_rays(mesh, ao_rays(mesh, 64, false, stride), name);
+    expect_both_answers(c, name);
+    // Leaves of several blocks: the packet's block loop.
+    BuildOptions big;
+    big.max_leaf_size = 16;
+    expect_packets_match_single_rays(mesh, ao_rays(mesh, 32, false, stride * 3), std::string(name) + " leaf 16", big);
+    ++meshes;
+  }
+  if (!meshes) GTEST_SKIP() << "no libcgal-demo mesh found (apt-get install libcgal-demo)";
+}
+
+// Runs of every length 1..70 from one vertex each (partial packets of every size), the runs back
+// to back; then all in one batch so packets of a run never straddle into the next.
+TEST(QbvhPacket, RunsOfOneToSeventyRaysMatchSingleRays) {
+  const Mesh mesh = scenes::city_block(3, 10.0f, 12);
+  std::uint64_t state = 17;
+  std::vector<Ray> all;
+  for (unsigned len = 1; len <= 70; ++len) {
+    const std::uint32_t v = (len * 37u) % std::uint32_t(mesh.vertex_count());
+    std::vector<Ray> run;
+    for (unsigned k = 0; k < len; ++k) {
+      Ray r;
+      r.origin = mesh.positions[v];
+      r.dir = test::random_direction(state);
+      r.skip_vertex = v;
+      run.push_back(r);
+    }
+    expect_packets_match_single_rays(mesh, run, "run of " + std::to_string(len));
+    all.insert(all.end(), run.begin(), run.end());
+  }
+  expect_both_answers(expect_packets_match_single_rays(mesh, all, "runs 1..70 back to back"), "runs 1..70");
+}
+
+// Origins changing at random places, and the skip rule changing while the origin stays: each
+// change must start a new packet (a ray traced with a neighbour's skip rule would hit or miss
+// the triangles around the origin differently).
+TEST(QbvhPacket, MixedRunsWithChangingOriginsAndSkipRulesMatchSingleRays) {
+  const Mesh mesh = scenes::city_block(3, 10.0f, 12);
+  std::uint64_t state = 23;
+  std::vector<Ray> rays;
+  std::uint32_t v = 5;
+  for (int i = 0; i < 3000; ++i) {
+    const std::uint64_t roll = (state = state * 6364136223846793005ull + 1442695040888963407ull) >> 33;
+    if (roll % 11 == 0) v = std::uint32_t(roll % mesh.vertex_count());
+    Ray r;
+    r.origin = mesh.positions[v];
+    r.dir = test::random_direction(state);
+    switch (roll % 7) {
+      case 0: r.skip_vertex = kInvalid; break;                        // same origin, no skip rule
+      case 1: r.skip_triangle = std::uint32_t(roll % mesh.triangle_count()); [[fallthrough]];
+      default: r.skip_vertex = v;
+    }
+    rays.push_back(r);
+  }
+  expect_both_answers(expect_packets_match_single_rays(mesh, rays, "mixed runs"), "mixed runs");
+
+  // One origin, the skip rule alternating between its own vertex and a far one: a ray that does
+  // not skip the triangles around its origin meets them at t = 0, so the two rules answer
+  // differently, and a packet that mixed them (sharing the skipped lanes) would be caught.
+  std::vector<Ray> alternating;
+  for (std::uint32_t v = 0; v < mesh.vertex_count(); v += 7) {
+    const std::uint32_t far = std::uint32_t((v + mesh.vertex_count() / 2) % mesh.vertex_count());
+    if (mesh.positions[far] == mesh.positions[v]) continue;
+    for (int k = 0; k < 16; ++k) {
+      Ray r;
+      r.origin = mesh.positions[v];
+      r.dir = test::random_direction(state);
+      r.skip_vertex = (k % 2) ? far : v;
+      alternating.push_back(r);
+    }
+  }
+  expect_both_answers(expect_packets_match_single_rays(mesh, alternating, "alternating skip rules"),
+                      "alternating skip rules");
+}
+
+// One observer's sight lines to every vertex: one origin, per-ray tfar (just short of the target,
+// as the LOS query does) and some rays with tnear > 0; the target's own faces block or not.
+TEST(QbvhPacket, SegmentsFromOneObserverWithPerRayTnearTfarMatchSingleRays) {
+  const Mesh mesh = scenes::city_block(3, 10.0f, 12);
+  for (const Vec3f observer : {Vec3f{5.0f, 5.0f, 0.5f}, Vec3f{0.5f, 9.5f, 2.0f}, Vec3f{-3.0f, 4.0f, 6.0f}}) {
+    std::vector<Ray> rays;
+    for (std::size_t v = 0; v < mesh.vertex_count(); ++v) {
+      Ray r;
+      r.origin = observer;
+      r.dir = mesh.positions[v] - observer;
+      r.tfar = (v % 3 == 0) ? 1.0f : 0.999f;
+      r.tnear = (v % 5 == 0) ? 0.25f : 0.0f;
+      rays.push_back(r);
+    }
+    expect_both_answers(expect_packets_match_single_rays(mesh, rays, "observer"), "observer");
+  }
+}
+
+// Axis-aligned geometry (every box plane of the tree is a coordinate of the mesh) seen from its
+// own vertices, so origins lie exactly on box planes; directions with components exactly 0 and
+// -0 make the slab distances ±inf and NaN (0 · inf), the case box_test's operand order covers.
+// Directions to neighbouring vertices run along edges; to the vertex beyond, through a vertex.
+TEST(QbvhPacket, ZeroAndMinusZeroDirectionsFromOriginsOnBoxPlanesMatchSingleRays) {
+  const Mesh mesh = scenes::city_block(2, 8.0f, 8);
+  std::vector<Ray> rays;
+  const float c[] = {0.0f, -0.0f, 1.0f, -1.0f, 0.5f};
+  for (std::size_t v = 0; v < mesh.vertex_count(); v += 2) {
+    for (float x : c)
+      for (float y : c)
+        for (float z : c) {
+          Ray r;
+          r.origin = mesh.positions[v];
+          r.dir = {x, y, z};  // all-zero: an invalid ray, which answers 0
+          r.skip_vertex = (v % 6 == 0) ? kInvalid : std::uint32_t(v);
+          rays.push_back(r);
+        }
+    for (std::size_t w = v + 1; w < mesh.vertex_count() && w < v + 40; ++w) {  // along edges, through vertices
+      Ray r;
+      r.origin = mesh.positions[v];
+      r.dir = mesh.positions[w] - mesh.positions[v];
+      r.skip_vertex = std::uint32_t(v);
+      rays.push_back(r);
+    }
+  }
+  expect_both_answers(expect_packets_match_single_rays(mesh, rays, "zero directions"), "zero directions");
+  // The same rays on a grid plane: every origin on the plane z = 0 the root box is flat in.
+  const Mesh plane = scenes::grid_plane(6);
+  std::vector<Ray> flat;
+  for (std::size_t v = 0; v < plane.vertex_count(); ++v)
+    for (float x : c)
+      for (float y : c)
+        for (float z : c) {
+          Ray r;
+          r.origin = plane.positions[v];
+          r.dir = {x, y, z};
+          flat.push_back(r);  // no skip rule: rays in the plane or from a vertex may hit
+        }
+  expect_both_answers(expect_packets_match_single_rays(plane, flat, "grid plane"), "grid plane");
+}
+
+// Rays leaving face centroids skip their face (skip_triangle), and invalid rays (NaN, infinite
+// or zero directions, tnear > tfar) answer 0 inside a packet as in trace().
+TEST(QbvhPacket, SkipTriangleRaysAndInvalidRaysInsidePacketsMatchSingleRays) {
+  const Mesh mesh = scenes::open_box(5);
+  std::vector<Ray> rays = ao_rays(mesh, 16, true);
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  for (std::size_t i = 3; i < rays.size(); i += 13) {
+    switch (i % 4) {
+      case 0: rays[i].dir.x = nan; break;
+      case 1: rays[i].dir.y = inf; break;
+      case 2: rays[i].dir = {}; break;
+      default: rays[i].tnear = 2.0f, rays[i].tfar = 1.0f;
+    }
+  }
+  const Counts c = expect_packets_match_single_rays(mesh, rays, "skip_triangle and invalid rays");
+  expect_both_answers(c, "skip_triangle");
+}
+
+TEST(QbvhPacket, EmptyTreeAndEmptyBatchAnswerNothing) {
+  Mesh empty;
+  empty.positions = {{0, 0, 0}, {1, 0, 0}};
+  for (Isa isa : available_isas()) {
+    const auto bvh = Qbvh::build(empty, {}, isa);
+    std::vector<Ray> rays(20);
+    for (Ray& r : rays) r.dir = {0.0f, 0.0f, 1.0f};
+    std::vector<std::uint8_t> out(rays.size(), 1);
+    bvh->occluded_from_origin(rays, out);
+    for (std::uint8_t o : out) EXPECT_EQ(o, 0) << bvh->name();
+    bvh->occluded_from_origin(std::span<const Ray>(), std::span<std::uint8_t>());
+    EXPECT_THROW(bvh->occluded_from_origin(rays, std::span<std::uint8_t>(out.data(), 3)), std::invalid_argument);
+  }
+  const auto bvh = Qbvh::build(scenes::grid_plane(2));
+  bvh->occluded_from_origin(std::span<const Ray>(), std::span<std::uint8_t>());  // n = 0 on a real tree
+}
+
+TEST(QbvhPacket, Avx2IsOfferedAndForceableExactlyWhenTheCpuHasIt) {
+  const bool cpu = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("sse4.1");
+  bool listed = false;
+  for (Isa isa : available_isas()) listed |= isa == Isa::avx2;
+  EXPECT_EQ(listed, cpu);
+  EXPECT_STREQ(isa_name(Isa::avx2), "avx2");
+  ::setenv("QUADVIS_ISA", "avx2", 1);
+  if (cpu) {
+    EXPECT_EQ(default_isa(), Isa::avx2);
+  } else {
+    EXPECT_THROW(default_isa(), InputError);
+  }
+  ::unsetenv("QUADVIS_ISA");
+  if (cpu) {
+    EXPECT_EQ(default_isa(), Isa::avx2) << "the default is the best path this CPU runs";
+  }
+}
+
+}  // namespace
+}  // namespace quadvis
