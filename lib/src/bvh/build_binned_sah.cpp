@@ -1,16 +1,18 @@
 #include "bvh/build_binned_sah.hpp"
 
 #include "bvh/wide_node.hpp"
-#include "simd/vfloat4_sse41.hpp"
 
 #include <quadvis/error.hpp>
 
+#include <smmintrin.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_invoke.h>
 #include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <array>
+#include <bit>
+#include <cmath>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -21,8 +23,19 @@ namespace {
 
 constexpr unsigned kMaxBins = 64;
 // Ranges at least this large are binned in parallel, and their two halves built in parallel.
-constexpr std::size_t kParallelBinning = 1u << 16;
+// The root of a 50k-triangle mesh is binned on every core: serial top levels are what keeps
+// the second core idle at the start.
+constexpr std::size_t kParallelBinning = 1u << 14;
 constexpr std::size_t kParallelSubtree = 1u << 12;
+// Ranges this small (but larger than one packed leaf) are split by an exact sweep over their
+// sorted centroids instead of bins: every partition the bins could make is one of the n - 1 the
+// sweep tries, so the chosen split is never worse, and sorting a few centroids costs less than
+// binning them and sweeping 3 x 15 bin boundaries.
+constexpr unsigned kExactSweepMax = 16;
+// Ranges larger than this are binned with twice options.bins (at most kMaxBins): the top of the
+// tree decides most of the SAH, its few nodes make the longer sweep cheap, and the binning pass
+// costs the same for any bin count.
+constexpr std::uint32_t kFineBinning = 64;
 // Past this depth, median splits only: log2(2^32) more levels at most keeps the depth
 // within kMaxBinaryDepth, which bounds the traversal stacks.
 constexpr int kSahDepthLimit = kMaxBinaryDepth - 33;
@@ -31,48 +44,57 @@ struct BuildNode {
   Aabb bounds;
   std::uint32_t begin = 0, end = 0;
   std::unique_ptr<BuildNode> left, right;
+  std::vector<BinaryNode> subtree;  ///< when built serially: the whole subtree, this node first
 };
 
 /// A box in two SSE registers (lane 3 unused), for the builder's inner loops: one min and one
 /// max per union instead of six scalar compares. SSE4.1 is the baseline of every build.
 struct Box {
-  using VF = simd::VFloat4<simd::Sse41>;
-  VF lo, hi;
-  static Box empty() { return {VF::broadcast(INFINITY), VF::broadcast(-INFINITY)}; }
+  __m128 lo, hi;
+  static Box empty() { return {_mm_set1_ps(INFINITY), _mm_set1_ps(-INFINITY)}; }
   /// An Aabb's six floats, loaded without reading past them (the second load starts at lo.z).
   static Box of(const Aabb& b) {
     const float* f = &b.lo.x;
     const __m128 tail = _mm_loadu_ps(f + 2);  // lo.z hi.x hi.y hi.z
-    return {{_mm_loadu_ps(f)}, {_mm_shuffle_ps(tail, tail, _MM_SHUFFLE(3, 3, 2, 1))}};
+    return {_mm_loadu_ps(f), _mm_shuffle_ps(tail, tail, _MM_SHUFFLE(3, 3, 2, 1))};
   }
   void extend(const Box& b) {
-    lo = vmin(lo, b.lo);
-    hi = vmax(hi, b.hi);
+    lo = _mm_min_ps(lo, b.lo);
+    hi = _mm_max_ps(hi, b.hi);
   }
-  /// Aabb::half_area() of a non-empty box, with the same float operations in the same order.
+  /// Aabb::half_area() of a non-empty box, with the same float operations in the same order:
+  /// (ex*ey + ey*ez) + ez*ex, all in registers.
   float half_area() const {
-    alignas(16) float e[4];
-    (hi - lo).store(e);
-    return e[0] * e[1] + e[1] * e[2] + e[2] * e[0];
+    const __m128 e = _mm_sub_ps(hi, lo);
+    const __m128 p = _mm_mul_ps(e, _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 0, 2, 1)));  // xy yz zx
+    const __m128 s = _mm_add_ss(p, _mm_shuffle_ps(p, p, _MM_SHUFFLE(1, 1, 1, 1)));
+    return _mm_cvtss_f32(_mm_add_ss(s, _mm_movehl_ps(p, p)));
   }
   Aabb aabb() const {
     alignas(16) float l[4], h[4];
-    lo.store(l);
-    hi.store(h);
+    _mm_store_ps(l, lo);
+    _mm_store_ps(h, hi);
     return {{l[0], l[1], l[2]}, {h[0], h[1], h[2]}};
   }
 };
 
-struct Bin {
-  Box bounds;
-  std::uint32_t count;
-};
-/// Only the first `bins` of each axis are used, and only those are cleared.
+/// A centroid in an SSE register (lane 3 zero), loaded without reading past the Vec3f.
+inline __m128 load_point(const Vec3f& p) {
+  const __m128 xy = _mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(&p.x)));
+  return _mm_insert_ps(xy, _mm_load_ss(&p.z), 0x20);
+}
+
+/// Per axis, per bin: the union of the boxes and their count. Only the first `bins` of each
+/// axis are used, and only those are cleared.
 struct Bins {
-  Bin bin[3][kMaxBins];
+  Box box[3][kMaxBins];
+  std::uint32_t count[3][kMaxBins];
   explicit Bins(unsigned bins) {
-    for (auto& axis : bin)
-      for (unsigned k = 0; k < bins; ++k) axis[k] = {Box::empty(), 0};
+    for (int axis = 0; axis < 3; ++axis)
+      for (unsigned k = 0; k < bins; ++k) {
+        box[axis][k] = Box::empty();
+        count[axis][k] = 0;
+      }
   }
 };
 
@@ -91,6 +113,20 @@ struct BinMapping {
   }
 };
 
+/// BinMapping::bin for the three axes at once, with the same result: max(f, 0) turns NaN into
+/// 0 (maxps returns its second operand when either is NaN), min(f, bins - 1) clamps inf.
+struct BinMapping4 {
+  __m128 lo, scale, top;
+  explicit BinMapping4(const BinMapping& m)
+      : lo(_mm_setr_ps(m.lo.x, m.lo.y, m.lo.z, 0.0f)),
+        scale(_mm_setr_ps(m.scale.x, m.scale.y, m.scale.z, 0.0f)),
+        top(_mm_set1_ps(float(m.bins - 1))) {}
+  __m128i bins(__m128 c) const {
+    const __m128 f = _mm_max_ps(_mm_mul_ps(_mm_sub_ps(c, lo), scale), _mm_setzero_ps());
+    return _mm_cvttps_epi32(_mm_min_ps(f, top));
+  }
+};
+
 struct Context {
   std::span<const Aabb> boxes;
   std::span<const Vec3f> centroids;
@@ -98,8 +134,12 @@ struct Context {
   unsigned max_leaf;
   unsigned bins;
   unsigned packing;
+  int packing_shift;  // log2(packing) when a power of two, else -1
   /// Triangle tests a leaf of n primitives costs: one per packed group of `packing`.
-  double tests(std::uint32_t n) const { return double((n + packing - 1) / packing); }
+  double tests(std::uint32_t n) const {
+    const std::uint32_t groups = packing_shift >= 0 ? (n + packing - 1) >> packing_shift : (n + packing - 1) / packing;
+    return double(groups);
+  }
 };
 
 /// The bounds of a range's boxes and of its centroids.
@@ -108,13 +148,16 @@ struct RangeBounds {
 };
 
 RangeBounds range_bounds(const Context& ctx, std::uint32_t begin, std::uint32_t end) {
-  RangeBounds r;
+  Box b = Box::empty();
+  Box c = Box::empty();
   for (std::uint32_t i = begin; i < end; ++i) {
     const std::uint32_t p = ctx.prims[i];
-    r.centroids.extend(ctx.centroids[p]);
-    r.boxes.extend(ctx.boxes[p]);
+    const __m128 cp = load_point(ctx.centroids[p]);
+    c.lo = _mm_min_ps(c.lo, cp);
+    c.hi = _mm_max_ps(c.hi, cp);
+    b.extend(Box::of(ctx.boxes[p]));
   }
-  return r;
+  return {b.aabb(), c.aabb()};
 }
 
 /// Moves the primitives of [begin, end) whose centroid falls in a bin below `split` on `axis`
@@ -124,27 +167,48 @@ std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, uns
                         std::uint32_t begin, std::uint32_t end, Aabb& left_centroids,
                         Aabb& right_centroids) {
   auto& prims = ctx.prims;
-  const auto left = [&](std::uint32_t p) { return map.bin(ctx.centroids[p], axis) < split; };
+  // BinMapping::bin on all three axes at once (the same bins the sweep counted), one lane kept.
+  const BinMapping4 map4(map);
+  const __m128i split4 = _mm_set1_epi32(int(split));
+  const auto left = [&](std::uint32_t p) {
+    const __m128i below = _mm_cmplt_epi32(map4.bins(load_point(ctx.centroids[p])), split4);
+    return (_mm_movemask_ps(_mm_castsi128_ps(below)) >> axis) & 1;
+  };
+  Box lc = Box::empty(), rc = Box::empty();
   std::uint32_t i = begin, j = end;
   for (;;) {
-    while (i < j && left(prims[i])) left_centroids.extend(ctx.centroids[prims[i++]]);
-    while (i < j && !left(prims[j - 1])) right_centroids.extend(ctx.centroids[prims[--j]]);
-    if (i >= j) return i;
+    while (i < j && left(prims[i])) {
+      const __m128 c = load_point(ctx.centroids[prims[i++]]);
+      lc.lo = _mm_min_ps(lc.lo, c);
+      lc.hi = _mm_max_ps(lc.hi, c);
+    }
+    while (i < j && !left(prims[j - 1])) {
+      const __m128 c = load_point(ctx.centroids[prims[--j]]);
+      rc.lo = _mm_min_ps(rc.lo, c);
+      rc.hi = _mm_max_ps(rc.hi, c);
+    }
+    if (i >= j) break;
     std::swap(prims[i], prims[j - 1]);
   }
+  left_centroids = lc.aabb();
+  right_centroids = rc.aabb();
+  return i;
 }
 
-void bin_range(const Context& ctx, const BinMapping& map, std::uint32_t begin, std::uint32_t end,
-               Bins& bins) {
+void bin_range(const Context& ctx, const BinMapping4& map, std::uint32_t begin, std::uint32_t end, Bins& bins) {
   for (std::uint32_t i = begin; i < end; ++i) {
     const std::uint32_t p = ctx.prims[i];
-    const Vec3f c = ctx.centroids[p];
+    const __m128i k = map.bins(load_point(ctx.centroids[p]));
     const Box box = Box::of(ctx.boxes[p]);
-    for (int axis = 0; axis < 3; ++axis) {
-      Bin& bin = bins.bin[axis][map.bin(c, axis)];
-      bin.bounds.extend(box);
-      ++bin.count;
-    }
+    const unsigned kx = unsigned(_mm_cvtsi128_si32(k));
+    const unsigned ky = unsigned(_mm_extract_epi32(k, 1));
+    const unsigned kz = unsigned(_mm_extract_epi32(k, 2));
+    bins.box[0][kx].extend(box);
+    ++bins.count[0][kx];
+    bins.box[1][ky].extend(box);
+    ++bins.count[1][ky];
+    bins.box[2][kz].extend(box);
+    ++bins.count[2][kz];
   }
 }
 
@@ -152,21 +216,22 @@ void bin_range(const Context& ctx, const BinMapping& map, std::uint32_t begin, s
 // same bins as sequential binning.
 // Bins are filled in place: a returned Bins would be copied (kilobytes a node).
 void bin_all(const Context& ctx, const BinMapping& map, std::uint32_t begin, std::uint32_t end, Bins& bins) {
+  const BinMapping4 map4(map);
   if (end - begin < kParallelBinning) {
-    bin_range(ctx, map, begin, end, bins);
+    bin_range(ctx, map4, begin, end, bins);
     return;
   }
   bins = tbb::parallel_reduce(
-      tbb::blocked_range<std::uint32_t>(begin, end, 1u << 14), Bins(map.bins),
+      tbb::blocked_range<std::uint32_t>(begin, end, 1u << 12), Bins(map.bins),
       [&](const tbb::blocked_range<std::uint32_t>& r, Bins acc) {
-        bin_range(ctx, map, r.begin(), r.end(), acc);
+        bin_range(ctx, map4, r.begin(), r.end(), acc);
         return acc;
       },
       [&](Bins a, const Bins& b) {
         for (int axis = 0; axis < 3; ++axis)
           for (unsigned k = 0; k < map.bins; ++k) {
-            a.bin[axis][k].bounds.extend(b.bin[axis][k].bounds);
-            a.bin[axis][k].count += b.bin[axis][k].count;
+            a.box[axis][k].extend(b.box[axis][k]);
+            a.count[axis][k] += b.count[axis][k];
           }
         return a;
       });
@@ -174,7 +239,7 @@ void bin_all(const Context& ctx, const BinMapping& map, std::uint32_t begin, std
 
 struct Split {
   int axis = -1;
-  unsigned bin = 0;  // primitives in bins < bin go left
+  unsigned bin = 0;  // primitives in bins < bin go left (exact sweep: the first `bin` in order)
   double cost = std::numeric_limits<double>::infinity();
 };
 
@@ -182,26 +247,28 @@ Split best_split(const Context& ctx, const Bins& bins, unsigned nbins, const Aab
   Split best;
   for (int axis = 0; axis < 3; ++axis) {
     if (!(cb.hi[axis] > cb.lo[axis])) continue;
-    // Sweep from the right to get the right-side areas and counts, then from the left.
-    std::array<double, kMaxBins> right_cost{};
-    std::array<std::uint32_t, kMaxBins> right_count{};
-    // A side with no primitive has an empty box, of area 0.
-    const auto area = [](const Box& b, std::uint32_t count) { return count ? double(b.half_area()) : 0.0; };
+    // Sweep from the right to get the right-side costs and counts, then from the left.
+    std::array<double, kMaxBins> right_cost;
+    std::array<std::uint32_t, kMaxBins> right_count;
+    const Box* box = bins.box[axis];
+    const std::uint32_t* cnt = bins.count[axis];
     Box acc = Box::empty();
     std::uint32_t count = 0;
     for (unsigned k = nbins - 1; k > 0; --k) {
-      acc.extend(bins.bin[axis][k].bounds);
-      count += bins.bin[axis][k].count;
-      right_cost[k] = area(acc, count) * ctx.tests(count);
+      acc.extend(box[k]);
+      count += cnt[k];
       right_count[k] = count;
+      right_cost[k] = count ? double(acc.half_area()) * ctx.tests(count) : 0.0;
     }
     acc = Box::empty();
     count = 0;
     for (unsigned k = 1; k < nbins; ++k) {
-      acc.extend(bins.bin[axis][k - 1].bounds);
-      count += bins.bin[axis][k - 1].count;
-      const double cost = area(acc, count) * ctx.tests(count) + right_cost[k];
-      if (count > 0 && right_count[k] > 0 && cost < best.cost) best = {axis, k, cost};
+      acc.extend(box[k - 1]);
+      count += cnt[k - 1];
+      // A side with no primitive is no split.
+      if (count == 0 || right_count[k] == 0) continue;
+      const double cost = double(acc.half_area()) * ctx.tests(count) + right_cost[k];
+      if (cost < best.cost) best = {axis, k, cost};
     }
   }
   return best;
@@ -227,72 +294,194 @@ std::uint32_t median_split(const Context& ctx, std::uint32_t begin, std::uint32_
 /// The SAH's choice for a range: split (mid set, both sides' bounds filled) or make a leaf.
 enum class Choice { leaf, split, none };
 
+/// Whether the SAH prefers a leaf of the range to the split of cost `split_cost` (children's).
+bool prefers_leaf(const Context& ctx, std::uint32_t n, double area, double split_cost) {
+  const double leaf_cost = area * ctx.tests(n) * kSahTriangleCost;
+  return n <= ctx.max_leaf && leaf_cost <= area * kSahNodeCost + split_cost * kSahTriangleCost;
+}
+
 /// Bins the range, picks the cheapest split and partitions the range by it. Its own function,
 /// kept out of line, so the bins (kilobytes) are not in every frame of the recursion.
-[[gnu::noinline]] Choice sah_split(const Context& ctx, std::uint32_t begin, std::uint32_t end,
-                                   const RangeBounds& range, std::uint32_t& mid, RangeBounds& left,
-                                   RangeBounds& right) {
+[[gnu::noinline]] Choice binned_split(const Context& ctx, std::uint32_t begin, std::uint32_t end,
+                                      const RangeBounds& range, std::uint32_t& mid, RangeBounds& left,
+                                      RangeBounds& right) {
   const Aabb& cb = range.centroids;
-  BinMapping map{cb.lo, {}, ctx.bins};
+  const unsigned nb = end - begin > kFineBinning ? std::min(2 * ctx.bins, kMaxBins) : ctx.bins;
+  BinMapping map{cb.lo, {}, nb};
   for (int axis = 0; axis < 3; ++axis) {
     const float extent = cb.hi[axis] - cb.lo[axis];
     // Slightly less than bins/extent so that the largest centroid stays below `bins`.
-    map.scale[axis] = extent > 0 ? float(ctx.bins) * (1.0f - 1e-6f) / extent : 0.0f;
+    map.scale[axis] = extent > 0 ? float(nb) * (1.0f - 1e-6f) / extent : 0.0f;
   }
   Bins bins(map.bins);
   bin_all(ctx, map, begin, end, bins);
-  const Split s = best_split(ctx, bins, ctx.bins, cb);
+  const Split s = best_split(ctx, bins, nb, cb);
   if (s.axis < 0) return Choice::none;
-  const std::uint32_t n = end - begin;
-  const double area = double(range.boxes.half_area());
-  const double leaf_cost = area * ctx.tests(n) * kSahTriangleCost;
-  const double split_cost = area * kSahNodeCost + s.cost * kSahTriangleCost;
-  if (n <= ctx.max_leaf && leaf_cost <= split_cost) return Choice::leaf;
+  if (prefers_leaf(ctx, end - begin, range.boxes.half_area(), s.cost)) return Choice::leaf;
   mid = partition(ctx, map, s.axis, s.bin, begin, end, left.centroids, right.centroids);
   if (mid == begin || mid == end) return Choice::none;
   Box lb = Box::empty(), rb = Box::empty();
-  for (unsigned k = 0; k < ctx.bins; ++k) (k < s.bin ? lb : rb).extend(bins.bin[s.axis][k].bounds);
+  for (unsigned k = 0; k < nb; ++k) (k < s.bin ? lb : rb).extend(bins.box[s.axis][k]);
   left.boxes = lb.aabb();
   right.boxes = rb.aabb();
   return Choice::split;
 }
 
+/// For a small range: on each axis with extent, sorts the primitives by centroid (ties by
+/// position in the range, which the input alone fixes, so the result is deterministic) and
+/// tries all n - 1 splits of that order; partitions the range by the cheapest.
+[[gnu::noinline]] Choice exact_split(const Context& ctx, std::uint32_t begin, std::uint32_t end,
+                                     const RangeBounds& range, std::uint32_t& mid, RangeBounds& left,
+                                     RangeBounds& right) {
+  const std::uint32_t n = end - begin;
+  const Aabb& cb = range.centroids;
+  std::uint32_t prim[kExactSweepMax];
+  Box box[kExactSweepMax];
+  alignas(16) float cent[kExactSweepMax][4];
+  for (std::uint32_t i = 0; i < n; ++i) {
+    prim[i] = ctx.prims[begin + i];
+    box[i] = Box::of(ctx.boxes[prim[i]]);
+    _mm_store_ps(cent[i], load_point(ctx.centroids[prim[i]]));
+  }
+  std::uint8_t order[3][kExactSweepMax];
+  double right_cost[kExactSweepMax];
+  Split best;
+  for (int axis = 0; axis < 3; ++axis) {
+    if (!(cb.hi[axis] > cb.lo[axis])) continue;
+    // Insertion sort of one integer key per primitive: the centroid's float bits made to order
+    // as integers (-0 first made +0), above the position in the range, which breaks ties in
+    // an order fixed by the input alone.
+    std::uint64_t key[kExactSweepMax];
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const std::uint32_t b = std::bit_cast<std::uint32_t>(cent[i][axis] + 0.0f);
+      const std::uint32_t ordered = b ^ (std::uint32_t(std::int32_t(b) >> 31) | 0x80000000u);
+      const std::uint64_t k = (std::uint64_t(ordered) << 8) | i;
+      std::uint32_t j = i;
+      for (; j > 0 && key[j - 1] > k; --j) key[j] = key[j - 1];
+      key[j] = k;
+    }
+    std::uint8_t* o = order[axis];
+    for (std::uint32_t i = 0; i < n; ++i) o[i] = std::uint8_t(key[i]);
+    Box acc = Box::empty();
+    for (std::uint32_t k = n - 1; k > 0; --k) {
+      acc.extend(box[o[k]]);
+      right_cost[k] = double(acc.half_area()) * ctx.tests(n - k);
+    }
+    acc = Box::empty();
+    for (std::uint32_t k = 1; k < n; ++k) {
+      acc.extend(box[o[k - 1]]);
+      const double cost = double(acc.half_area()) * ctx.tests(k) + right_cost[k];
+      if (cost < best.cost) best = {axis, k, cost};
+    }
+  }
+  if (best.axis < 0) return Choice::none;
+  if (prefers_leaf(ctx, n, range.boxes.half_area(), best.cost)) return Choice::leaf;
+  const std::uint8_t* o = order[best.axis];
+  Box lb = Box::empty(), rb = Box::empty();
+  __m128 lcl = _mm_set1_ps(INFINITY), lch = _mm_set1_ps(-INFINITY), rcl = lcl, rch = lch;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const std::uint8_t x = o[i];
+    ctx.prims[begin + i] = prim[x];
+    const __m128 c = _mm_load_ps(cent[x]);
+    if (i < best.bin) {
+      lb.extend(box[x]);
+      lcl = _mm_min_ps(lcl, c);
+      lch = _mm_max_ps(lch, c);
+    } else {
+      rb.extend(box[x]);
+      rcl = _mm_min_ps(rcl, c);
+      rch = _mm_max_ps(rch, c);
+    }
+  }
+  mid = begin + best.bin;
+  left.boxes = lb.aabb();
+  right.boxes = rb.aabb();
+  left.centroids = Box{lcl, lch}.aabb();
+  right.centroids = Box{rcl, rch}.aabb();
+  return Choice::split;
+}
+
+/// Whether [begin, end) becomes an inner node; if so it is partitioned at `mid`, and `left`,
+/// `right` hold the two sides' bounds.
+bool split_range(const Context& ctx, std::uint32_t begin, std::uint32_t end, int depth, const RangeBounds& range,
+                 std::uint32_t& mid, RangeBounds& left, RangeBounds& right) {
+  const std::uint32_t n = end - begin;
+  if (n <= 1) return false;
+  // A leaf that fits one packed test costs area x 1; any split costs that for the node visit
+  // alone, plus its children: the SAH always keeps the leaf, so there is nothing to sweep.
+  if (n <= ctx.max_leaf && n <= ctx.packing) return false;
+  Choice choice = Choice::none;
+  if (depth < kSahDepthLimit)
+    choice = n <= kExactSweepMax ? exact_split(ctx, begin, end, range, mid, left, right)
+                                 : binned_split(ctx, begin, end, range, mid, left, right);
+  if (choice == Choice::leaf) return false;
+  if (choice == Choice::none) {
+    if (n <= ctx.max_leaf) return false;
+    mid = median_split(ctx, begin, end, range.centroids);
+    left = range_bounds(ctx, begin, mid);
+    right = range_bounds(ctx, mid, end);
+  }
+  return true;
+}
+
+/// Builds a subtree on this thread straight into `out`, depth-first, with indices relative to
+/// the start of `out`: no node allocation of its own.
+void build_serial(const Context& ctx, std::uint32_t begin, std::uint32_t end, int depth, const RangeBounds& range,
+                  std::vector<BinaryNode>& out) {
+  const std::size_t self = out.size();
+  out.push_back({range.boxes, begin, end - begin});
+  std::uint32_t mid = begin;
+  RangeBounds left, right;
+  if (!split_range(ctx, begin, end, depth, range, mid, left, right)) return;
+  out[self].count = 0;
+  build_serial(ctx, begin, mid, depth + 1, left, out);
+  out[self].index = std::uint32_t(out.size());
+  build_serial(ctx, mid, end, depth + 1, right, out);
+}
+
+/// The top of the tree, where the two halves of a range are built in parallel. Ranges below
+/// kParallelSubtree are built by build_serial into their node's `subtree`.
 std::unique_ptr<BuildNode> build_range(const Context& ctx, std::uint32_t begin, std::uint32_t end,
                                        int depth, const RangeBounds& range) {
   auto node = std::make_unique<BuildNode>();
   node->begin = begin;
   node->end = end;
   node->bounds = range.boxes;
-  const std::uint32_t n = end - begin;
-  if (n <= 1) return node;
-
+  if (end - begin < kParallelSubtree) {
+    node->subtree.reserve(2 * (end - begin) / std::max(1u, std::min(ctx.max_leaf, ctx.packing)) + 1);
+    build_serial(ctx, begin, end, depth, range, node->subtree);
+    return node;
+  }
   std::uint32_t mid = begin;
   RangeBounds left, right;
-  const Choice choice = depth < kSahDepthLimit ? sah_split(ctx, begin, end, range, mid, left, right) : Choice::none;
-  if (choice == Choice::leaf) return node;
-  if (choice == Choice::none) {
-    if (n <= ctx.max_leaf) return node;
-    mid = median_split(ctx, begin, end, range.centroids);
-    left = range_bounds(ctx, begin, mid);
-    right = range_bounds(ctx, mid, end);
-  }
-  if (n >= kParallelSubtree) {
-    tbb::parallel_invoke([&] { node->left = build_range(ctx, begin, mid, depth + 1, left); },
-                         [&] { node->right = build_range(ctx, mid, end, depth + 1, right); });
-  } else {
-    node->left = build_range(ctx, begin, mid, depth + 1, left);
-    node->right = build_range(ctx, mid, end, depth + 1, right);
-  }
+  if (!split_range(ctx, begin, end, depth, range, mid, left, right)) return node;  // unreachable at this size
+  tbb::parallel_invoke([&] { node->left = build_range(ctx, begin, mid, depth + 1, left); },
+                       [&] { node->right = build_range(ctx, mid, end, depth + 1, right); });
   return node;
 }
 
+/// Depth-first order of the whole tree: each node's subtree, whichever thread built it, lands
+/// where a sequential build would have put it.
 void flatten(const BuildNode& b, std::vector<BinaryNode>& out) {
+  if (!b.subtree.empty()) {
+    const std::uint32_t offset = std::uint32_t(out.size());
+    for (BinaryNode n : b.subtree) {
+      if (!n.leaf()) n.index += offset;
+      out.push_back(n);
+    }
+    return;
+  }
   const std::size_t self = out.size();
   out.push_back({b.bounds, b.begin, b.left ? 0u : b.end - b.begin});
   if (!b.left) return;
   flatten(*b.left, out);
   out[self].index = std::uint32_t(out.size());
   flatten(*b.right, out);
+}
+
+std::size_t node_count(const BuildNode& b) {
+  if (!b.subtree.empty()) return b.subtree.size();
+  return 1 + (b.left ? node_count(*b.left) + node_count(*b.right) : 0);
 }
 
 }  // namespace
@@ -310,9 +499,10 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
   bvh.prim_index.resize(boxes.size());
   for (std::uint32_t i = 0; i < bvh.prim_index.size(); ++i) bvh.prim_index[i] = i;
   if (boxes.empty()) return bvh;
-  Context ctx{boxes, centroids, bvh.prim_index, options.max_leaf_size, options.bins, leaf_packing};
+  const int shift = std::has_single_bit(leaf_packing) ? std::countr_zero(leaf_packing) : -1;
+  Context ctx{boxes, centroids, bvh.prim_index, options.max_leaf_size, options.bins, leaf_packing, shift};
   const auto root = build_range(ctx, 0, std::uint32_t(boxes.size()), 0, range_bounds(ctx, 0, std::uint32_t(boxes.size())));
-  bvh.nodes.reserve(2 * boxes.size());
+  bvh.nodes.reserve(node_count(*root));
   flatten(*root, bvh.nodes);
   return bvh;
 }

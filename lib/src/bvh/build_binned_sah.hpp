@@ -1,9 +1,11 @@
 #pragma once
 // Binned SAH top-down build of a binary BVH (Wald, "On fast construction of SAH-based
-// bounding volume hierarchies", 2007). The builder sees only boxes and centroids, never a
-// mesh. Parallel with TBB over subtrees and over binning of large ranges; deterministic:
-// every decision depends only on the input, and node indices are assigned in depth-first
-// order after the build, so any thread count gives the same tree.
+// bounding volume hierarchies", 2007): ranges above 64 primitives binned with 2 x options.bins
+// bins (at most 64), ranges of 17..64 with options.bins, ranges of at most 16 split by an exact
+// sweep over their sorted centroids. The builder sees only boxes and centroids, never a mesh.
+// Parallel with TBB over subtrees and over binning of large ranges; deterministic: every
+// decision depends only on the input, and node indices are assigned in depth-first order after
+// the build, so any thread count gives the same tree.
 
 #include <quadvis/bvh.hpp>
 #include <quadvis/vec3.hpp>

@@ -1,5 +1,8 @@
 #include "bvh/collapse_to_wide.hpp"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 
 namespace quadvis::bvh {
@@ -12,8 +15,19 @@ struct Collapser {
   std::span<const std::uint32_t> prim_triangle;
   WideBvh4& out;
 
-  std::uint32_t pack_leaf(const BinaryNode& leaf) {
-    const std::uint32_t first = std::uint32_t(out.blocks.size());
+  /// Leaves in the order their blocks were numbered: (binary node, first block).
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> leaves;
+  std::uint32_t block_count = 0;
+
+  /// Numbers the leaf's blocks; they are packed later, in parallel (pack_leaf).
+  std::uint32_t reserve_leaf(std::uint32_t binary_index) {
+    const std::uint32_t first = block_count;
+    leaves.push_back({binary_index, first});
+    block_count += (bvh.nodes[binary_index].count + 3) / 4;
+    return first;
+  }
+
+  void pack_leaf(const BinaryNode& leaf, Tri4* blocks) const {
     for (std::uint32_t k = 0; k < leaf.count; k += 4) {
       Tri4 block{};
       for (int lane = 0; lane < 4; ++lane) {
@@ -28,9 +42,8 @@ struct Collapser {
         }
         block.id[lane] = tri;
       }
-      out.blocks.push_back(block);
+      blocks[k / 4] = block;
     }
-    return first;
   }
 
   std::uint32_t collapse(std::uint32_t binary_index) {
@@ -76,7 +89,7 @@ struct Collapser {
       node.hi_y[i] = c.bounds.hi.y;
       node.hi_z[i] = c.bounds.hi.z;
       if (c.leaf()) {
-        node.child[i] = kLeafBit | pack_leaf(c);
+        node.child[i] = kLeafBit | reserve_leaf(kids[i]);
         node.blocks[i] = std::uint8_t((c.count + 3) / 4);
       } else {
         node.child[i] = collapse(kids[i]);
@@ -94,8 +107,16 @@ WideBvh4 collapse_to_wide(const BinaryBvh& bvh, std::span<const Vec3f> positions
   WideBvh4 out;
   if (bvh.nodes.empty()) return out;
   out.nodes.reserve(bvh.nodes.size() / 3 + 1);
-  out.blocks.reserve(prim_triangle.size() / 3 + 1);
-  Collapser{bvh, positions, triangles, prim_triangle, out}.collapse(0);
+  Collapser c{bvh, positions, triangles, prim_triangle, out, {}, 0};
+  c.leaves.reserve(bvh.nodes.size() / 2 + 1);
+  c.collapse(0);
+  // The blocks' places are fixed by the serial walk above, so packing them in parallel gives
+  // the same arrays for any thread count.
+  out.blocks.resize(c.block_count);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, c.leaves.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i)
+      c.pack_leaf(bvh.nodes[c.leaves[i].first], out.blocks.data() + c.leaves[i].second);
+  });
   return out;
 }
 

@@ -1,5 +1,6 @@
 #include "bvh/primitives.hpp"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -8,16 +9,25 @@ namespace quadvis::bvh {
 
 Primitives gather_primitives(const Mesh& mesh) {
   Primitives p;
-  for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t)
-    if (!is_degenerate(mesh, t)) p.triangle.push_back(t);
+  // The area test in parallel, the (cheap, ordered) compaction serially.
+  const std::size_t n = mesh.triangles.size();
+  std::vector<std::uint8_t> keep(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t t = r.begin(); t < r.end(); ++t) keep[t] = !is_degenerate(mesh, t);
+  });
+  p.triangle.reserve(n);
+  for (std::uint32_t t = 0; t < n; ++t)
+    if (keep[t]) p.triangle.push_back(t);
   p.boxes.resize(p.triangle.size());
   p.centroids.resize(p.triangle.size());
-  tbb::parallel_for(std::size_t(0), p.triangle.size(), [&](std::size_t i) {
-    const Triangle& t = mesh.triangles[p.triangle[i]];
-    Aabb b;
-    for (int k = 0; k < 3; ++k) b.extend(mesh.positions[t[k]]);
-    p.boxes[i] = b;
-    p.centroids[i] = b.center();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, p.triangle.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const Triangle& t = mesh.triangles[p.triangle[i]];
+      Aabb b;
+      for (int k = 0; k < 3; ++k) b.extend(mesh.positions[t[k]]);
+      p.boxes[i] = b;
+      p.centroids[i] = b.center();
+    }
   });
   return p;
 }

@@ -1,0 +1,440 @@
+// The binned-SAH builder: tree validity on ordinary and degenerate inputs, the exact sweep of
+// small ranges against brute force, SAH against the previous builder (kept here as a
+// reference), determinism across thread counts, the depth cap; the collapse's parallel packing.
+#include "bvh/build_binned_sah.hpp"
+#include "bvh/collapse_to_wide.hpp"
+#include "bvh/primitives.hpp"
+#include "bvh/qbvh_impl.hpp"
+#include "support/meshes.hpp"
+#include "support/real_meshes.hpp"
+
+#include <quadvis/io.hpp>
+#include <quadvis/scenes.hpp>
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <numeric>
+#include <random>
+#include <string>
+
+namespace quadvis {
+namespace {
+
+using bvh::BinaryBvh;
+using bvh::BinaryNode;
+
+// ---------------------------------------------------------------------------------------------
+// The builder before the exact sweep and the finer top bins: 16 bins on every range, costs in
+// double, sequential. What "SAH no worse than our own full build" is measured against.
+namespace reference {
+
+struct Ctx {
+  std::span<const Aabb> boxes;
+  std::span<const Vec3f> centroids;
+  std::vector<std::uint32_t>& prims;
+  unsigned max_leaf, bins, packing;
+  double tests(std::uint32_t n) const { return double((n + packing - 1) / packing); }
+};
+
+Aabb bounds_of(const Ctx& c, std::uint32_t b, std::uint32_t e, bool centroids) {
+  Aabb r;
+  for (std::uint32_t i = b; i < e; ++i) {
+    if (centroids) r.extend(c.centroids[c.prims[i]]);
+    else r.extend(c.boxes[c.prims[i]]);
+  }
+  return r;
+}
+
+unsigned bin_of(float c, float lo, float scale, unsigned bins) {
+  const float f = (c - lo) * scale;
+  if (!(f > 0.0f)) return 0;
+  if (f >= float(bins - 1)) return bins - 1;
+  return unsigned(f);
+}
+
+void build(const Ctx& c, std::uint32_t b, std::uint32_t e, int depth, std::vector<BinaryNode>& out) {
+  const std::size_t self = out.size();
+  const Aabb box = bounds_of(c, b, e, false);
+  out.push_back({box, b, e - b});
+  const std::uint32_t n = e - b;
+  if (n <= 1) return;
+  const Aabb cb = bounds_of(c, b, e, true);
+  std::uint32_t mid = b;
+  bool split = false;
+  if (depth < bvh::kMaxBinaryDepth - 33) {
+    int best_axis = -1;
+    unsigned best_bin = 0;
+    double best = std::numeric_limits<double>::infinity();
+    float scale[3];
+    for (int a = 0; a < 3; ++a) {
+      const float ext = cb.hi[a] - cb.lo[a];
+      scale[a] = ext > 0 ? float(c.bins) * (1.0f - 1e-6f) / ext : 0.0f;
+      if (!(ext > 0)) continue;
+      std::vector<Aabb> bin_box(c.bins);
+      std::vector<std::uint32_t> bin_n(c.bins, 0);
+      for (std::uint32_t i = b; i < e; ++i) {
+        const unsigned k = bin_of(c.centroids[c.prims[i]][a], cb.lo[a], scale[a], c.bins);
+        bin_box[k].extend(c.boxes[c.prims[i]]);
+        ++bin_n[k];
+      }
+      for (unsigned k = 1; k < c.bins; ++k) {
+        Aabb l, r;
+        std::uint32_t nl = 0, nr = 0;
+        for (unsigned j = 0; j < c.bins; ++j) {
+          (j < k ? l : r).extend(bin_box[j]);
+          (j < k ? nl : nr) += bin_n[j];
+        }
+        if (nl == 0 || nr == 0) continue;
+        const double cost = double(l.half_area()) * c.tests(nl) + double(r.half_area()) * c.tests(nr);
+        if (cost < best) best = cost, best_axis = a, best_bin = k;
+      }
+    }
+    if (best_axis >= 0) {
+      const double area = box.half_area();
+      if (n <= c.max_leaf && area * c.tests(n) <= area + best) return;
+      const auto it = std::partition(c.prims.begin() + b, c.prims.begin() + e, [&](std::uint32_t p) {
+        return bin_of(c.centroids[p][best_axis], cb.lo[best_axis], scale[best_axis], c.bins) < best_bin;
+      });
+      mid = std::uint32_t(it - c.prims.begin());
+      split = mid != b && mid != e;
+    }
+  }
+  if (!split) {
+    if (n <= c.max_leaf) return;
+    mid = b + n / 2;
+    const Vec3f ext = cb.extent();
+    const int a = (ext.x >= ext.y && ext.x >= ext.z) ? 0 : (ext.y >= ext.z ? 1 : 2);
+    if (ext[a] > 0)
+      std::nth_element(c.prims.begin() + b, c.prims.begin() + mid, c.prims.begin() + e,
+                       [&](std::uint32_t p, std::uint32_t q) {
+                         const float cp = c.centroids[p][a], cq = c.centroids[q][a];
+                         return cp < cq || (cp == cq && p < q);
+                       });
+  }
+  out[self].count = 0;
+  build(c, b, mid, depth + 1, out);
+  out[self].index = std::uint32_t(out.size());
+  build(c, mid, e, depth + 1, out);
+}
+
+BinaryBvh build_binned_sah(const bvh::Primitives& p, unsigned max_leaf, unsigned packing) {
+  BinaryBvh bvh;
+  bvh.prim_index.resize(p.boxes.size());
+  std::iota(bvh.prim_index.begin(), bvh.prim_index.end(), 0u);
+  if (p.boxes.empty()) return bvh;
+  const Ctx c{p.boxes, p.centroids, bvh.prim_index, max_leaf, 16, packing};
+  build(c, 0, std::uint32_t(p.boxes.size()), 0, bvh.nodes);
+  return bvh;
+}
+
+}  // namespace reference
+// ---------------------------------------------------------------------------------------------
+
+bvh::Primitives primitives_of(std::vector<Aabb> boxes) {
+  bvh::Primitives p;
+  p.boxes = std::move(boxes);
+  for (std::uint32_t i = 0; i < p.boxes.size(); ++i) {
+    p.centroids.push_back(p.boxes[i].center());
+    p.triangle.push_back(i);
+  }
+  return p;
+}
+
+bool contains(const Aabb& outer, const Aabb& inner) {
+  for (int a = 0; a < 3; ++a)
+    if (inner.lo[a] < outer.lo[a] || inner.hi[a] > outer.hi[a]) return false;
+  return true;
+}
+
+bool same_box(const Aabb& a, const Aabb& b) { return std::memcmp(&a, &b, sizeof(Aabb)) == 0; }
+
+/// Every structural promise of build_binned_sah, checked on `b` built over `p`: the leaves
+/// hold every primitive exactly once and at most max_leaf each, each node's box is exactly the
+/// union of its children's (so boxes nest), each leaf's box that of its primitives, the index
+/// links are depth-first and in range, the depth is within kMaxBinaryDepth. Returns the depth.
+std::size_t expect_valid_tree(const BinaryBvh& b, const bvh::Primitives& p, unsigned max_leaf) {
+  const std::size_t n = p.boxes.size();
+  EXPECT_EQ(b.prim_index.size(), n);
+  if (n == 0) {
+    EXPECT_TRUE(b.nodes.empty());
+    return 0;
+  }
+  std::vector<int> seen(n, 0);
+  std::size_t max_depth = 0;
+  std::vector<std::pair<std::uint32_t, std::size_t>> stack{{0u, 0u}};
+  std::size_t visited = 0;
+  while (!stack.empty()) {
+    const auto [i, depth] = stack.back();
+    stack.pop_back();
+    ++visited;
+    EXPECT_LT(i, b.nodes.size());
+    if (i >= b.nodes.size()) return max_depth;
+    const BinaryNode& node = b.nodes[i];
+    max_depth = std::max(max_depth, depth);
+    if (node.leaf()) {
+      EXPECT_LE(node.count, max_leaf);
+      EXPECT_LE(std::size_t(node.index) + node.count, n);
+      Aabb box;
+      for (std::uint32_t k = node.index; k < node.index + node.count && k < n; ++k) {
+        ++seen[b.prim_index[k]];
+        box.extend(p.boxes[b.prim_index[k]]);
+      }
+      EXPECT_TRUE(same_box(box, node.bounds)) << "leaf " << i;
+      continue;
+    }
+    const std::uint32_t l = i + 1, r = node.index;
+    EXPECT_GT(r, l);
+    if (r <= l || r >= b.nodes.size()) return max_depth;
+    Aabb u = b.nodes[l].bounds;
+    u.extend(b.nodes[r].bounds);
+    EXPECT_TRUE(same_box(u, node.bounds)) << "node " << i;
+    EXPECT_TRUE(contains(node.bounds, b.nodes[l].bounds) && contains(node.bounds, b.nodes[r].bounds));
+    stack.push_back({r, depth + 1});
+    stack.push_back({l, depth + 1});
+  }
+  EXPECT_EQ(visited, b.nodes.size());  // no node unreachable
+  for (std::size_t i = 0; i < n; ++i) EXPECT_EQ(seen[i], 1) << "primitive " << i;
+  EXPECT_LE(max_depth, std::size_t(bvh::kMaxBinaryDepth));
+  return max_depth;
+}
+
+/// The SAH (BvhStats::sah_cost) of the quad-BVH made from a binary tree: what `quadvis info` prints.
+double wide_sah(const BinaryBvh& b, const Mesh& mesh, const bvh::Primitives& p) {
+  const bvh::WideBvh4 w = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+  return bvh::wide_stats(w.nodes, w.blocks.size(), p.triangle.size()).sah_cost;
+}
+
+TEST(BinnedSah, ValidTreeForEveryLeafSizeAndPackingOnMeshesAndSoups) {
+  const std::vector<Mesh> meshes = {test::random_soup(20'000, 5), scenes::city_block(3), scenes::icosphere(4),
+                                    scenes::floor_with_wall(40)};
+  for (const Mesh& mesh : meshes) {
+    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    for (unsigned packing : {1u, 4u})
+      for (unsigned leaf : {1u, 2u, 4u, 8u, 16u}) {
+        SCOPED_TRACE("triangles " + std::to_string(p.boxes.size()) + " packing " + std::to_string(packing) +
+                     " leaf " + std::to_string(leaf));
+        expect_valid_tree(bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, packing), p, leaf);
+      }
+  }
+}
+
+TEST(BinnedSah, TinyInputsZeroOneAndTwoPrimitives) {
+  for (std::size_t n : {0u, 1u, 2u, 3u, 5u})
+    for (unsigned leaf : {1u, 16u})
+      for (unsigned packing : {1u, 4u}) {
+        std::vector<Aabb> boxes;
+        for (std::size_t i = 0; i < n; ++i) boxes.push_back({{float(2 * i), 0, 0}, {float(2 * i) + 0.5f, 1, 1}});
+        const bvh::Primitives p = primitives_of(boxes);
+        const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, packing);
+        SCOPED_TRACE("n " + std::to_string(n) + " leaf " + std::to_string(leaf));
+        expect_valid_tree(b, p, leaf);
+        if (n == 1) {
+          EXPECT_EQ(b.nodes.size(), 1u);
+        }
+        // Two boxes far apart, one test each: with packing 1 a leaf of both (area 6 x 2 tests)
+        // costs more than the split (6 + 2 + 2), so the SAH splits them.
+        if (n == 2 && packing == 1) {
+          EXPECT_EQ(b.nodes.size(), 3u);
+        }
+        // With packing 4 a leaf of both is one test, less than any split, unless it may not hold two.
+        if (n == 2 && packing == 4) {
+          EXPECT_EQ(b.nodes.size(), leaf == 16 ? 1u : 3u);
+        }
+      }
+}
+
+TEST(BinnedSah, CoincidentCentroidsSplitByMedianIntoFullLeaves) {
+  // All centroids equal: no SAH split exists, in the exact sweep (n <= 16) or the bins; the
+  // median fallback must still make leaves of at most max_leaf.
+  for (std::size_t n : {7u, 16u, 17u, 1000u})
+    for (unsigned leaf : {1u, 4u, 16u}) {
+      std::vector<Aabb> boxes(n, Aabb{{0, 0, 0}, {1, 1, 1}});
+      for (std::size_t i = 0; i < n; i += 2) boxes[i] = {{-1, -1, -1}, {2, 2, 2}};  // same centre
+      const bvh::Primitives p = primitives_of(boxes);
+      const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, 4);
+      SCOPED_TRACE("n " + std::to_string(n) + " leaf " + std::to_string(leaf));
+      expect_valid_tree(b, p, leaf);
+      // Median halving: every leaf at least half full (one leaf when all fit).
+      const BvhStats s = bvh::binary_stats(b);
+      if (n <= leaf) {
+        EXPECT_EQ(s.leaves, 1u);
+      }
+      EXPECT_GE(s.mean_leaf_size, std::min<double>(leaf, double(n)) / 2.0);
+    }
+}
+
+TEST(BinnedSah, CentroidsOnALineAreSortedAlongIt) {
+  // Centroids differ only in y; ties in x and z. 12 boxes (exact sweep), packing 1, leaf 1:
+  // every leaf one primitive, and the leaf order is the y order.
+  std::vector<Aabb> boxes;
+  for (int i = 0; i < 12; ++i) {
+    const float y = float((i * 7) % 12);  // a permutation of 0..11
+    boxes.push_back({{0, y, 0}, {1, y + 0.5f, 1}});
+  }
+  const bvh::Primitives p = primitives_of(boxes);
+  const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {1, 16}, 1);
+  expect_valid_tree(b, p, 1);
+  for (std::size_t k = 1; k < b.prim_index.size(); ++k)
+    EXPECT_LT(p.centroids[b.prim_index[k - 1]].y, p.centroids[b.prim_index[k]].y);
+}
+
+/// Leaf-test count for n primitives packed `packing` to a test.
+double tests(std::uint32_t n, unsigned packing) { return double((n + packing - 1) / packing); }
+
+std::uint32_t subtree_count(const BinaryBvh& b, std::uint32_t i) {
+  const BinaryNode& n = b.nodes[i];
+  return n.leaf() ? n.count : subtree_count(b, i + 1) + subtree_count(b, n.index);
+}
+
+TEST(BinnedSah, ExactSweepOfSmallRangesFindsTheCheapestSplitByBruteForce) {
+  // For 5..16 random boxes (more than a leaf holds, so the root must split), the root's split
+  // costs what the cheapest of all 3 x (n - 1) splits of the centroid orders costs, computed
+  // here by brute force.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> pos(0.0f, 10.0f), size(0.01f, 3.0f);
+  int checked = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const std::uint32_t n = 5 + std::uint32_t(trial % 12);
+    const unsigned packing = trial % 2 ? 4 : 1;
+    std::vector<Aabb> boxes;
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const Vec3f lo{pos(rng), pos(rng), pos(rng)};
+      boxes.push_back({lo, lo + Vec3f{size(rng), size(rng), size(rng)}});
+    }
+    const bvh::Primitives p = primitives_of(boxes);
+    const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {4, 16}, packing);
+    expect_valid_tree(b, p, 4);
+    ASSERT_FALSE(b.nodes[0].leaf());
+    const std::uint32_t l = 1, r = b.nodes[0].index;
+    const double got = double(b.nodes[l].bounds.half_area()) * tests(subtree_count(b, l), packing) +
+                       double(b.nodes[r].bounds.half_area()) * tests(subtree_count(b, r), packing);
+    double best = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) {
+      std::vector<std::uint32_t> order(n);
+      std::iota(order.begin(), order.end(), 0u);
+      std::sort(order.begin(), order.end(), [&](std::uint32_t x, std::uint32_t y) {
+        return p.centroids[x][a] < p.centroids[y][a] || (p.centroids[x][a] == p.centroids[y][a] && x < y);
+      });
+      for (std::uint32_t k = 1; k < n; ++k) {
+        Aabb lb, rb;
+        for (std::uint32_t i = 0; i < n; ++i) (i < k ? lb : rb).extend(p.boxes[order[i]]);
+        best = std::min(best, double(lb.half_area()) * tests(k, packing) + double(rb.half_area()) * tests(n - k, packing));
+      }
+    }
+    EXPECT_NEAR(got, best, 1e-5 * best) << "trial " << trial << " n " << n;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 300);
+}
+
+TEST(BinnedSah, SahNoWorseThanTheFullBinnedReferenceBuild) {
+  // The quad-BVH's SAH (what `quadvis info` prints) from this builder against the previous one,
+  // on curved, scattered and architectural geometry: never worse (today 0.3 to 2.3 % better).
+  const auto check = [](const std::string& name, const Mesh& mesh) {
+    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const double now = wide_sah(bvh::build_binned_sah(p.boxes, p.centroids, {}, 4), mesh, p);
+    const BinaryBvh ref_tree = reference::build_binned_sah(p, 4, 4);
+    expect_valid_tree(ref_tree, p, 4);  // the reference itself is a valid tree
+    const double ref = wide_sah(ref_tree, mesh, p);
+    EXPECT_LE(now, ref) << name;
+    EXPECT_GT(now, 0.5 * ref) << name;  // same metric, same scale: a sanity bound on the comparison
+  };
+  check("city_block", scenes::city_block(4));
+  check("subdivided torus", scenes::subdivide(scenes::torus(2.0f, 0.5f, 64, 32), 1));
+  check("icosphere", scenes::icosphere(5));
+  check("open_box", scenes::open_box(60));
+  check("random soup", test::random_soup(20'000, 3));
+  for (const char* name : {"armadillo.off", "cow.off", "elephant.off"})
+    if (const auto path = test::real_mesh(name)) check(name, io::read_mesh(*path));
+}
+
+TEST(BinnedSah, SahOnRegularGridsWithinATenthOfAPercentOfTheReference) {
+  // Regular grids are where the greedy choice of the finer top bins, though each split is at
+  // least as cheap, can add up to a slightly worse tree (0.01 to 0.08 % on these): bounded.
+  const auto check = [](const std::string& name, const Mesh& mesh) {
+    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const double now = wide_sah(bvh::build_binned_sah(p.boxes, p.centroids, {}, 4), mesh, p);
+    const double ref = wide_sah(reference::build_binned_sah(p, 4, 4), mesh, p);
+    EXPECT_LE(now, 1.001 * ref) << name;
+  };
+  check("floor_with_wall", scenes::floor_with_wall(100));
+  check("grid_plane", scenes::grid_plane(150));
+  check("well", scenes::well(1.0f, 3.0f, 200));
+}
+
+TEST(BinnedSah, SameTreeForOneAndManyThreadsWithParallelBinningAtTheRoot) {
+  // 60k primitives: the root and its children are binned in parallel and the subtrees built
+  // in parallel; the tree must not depend on how the work was split.
+  const Mesh mesh = test::random_soup(60'000, 17);
+  const bvh::Primitives p = bvh::gather_primitives(mesh);
+  for (unsigned packing : {1u, 4u})
+    for (unsigned leaf : {1u, 16u}) {
+      BinaryBvh one, many;
+      {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+        one = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, packing);
+      }
+      {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 4);
+        many = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, packing);
+      }
+      ASSERT_EQ(one.nodes.size(), many.nodes.size());
+      EXPECT_EQ(std::memcmp(one.nodes.data(), many.nodes.data(), one.nodes.size() * sizeof(BinaryNode)), 0);
+      EXPECT_EQ(one.prim_index, many.prim_index);
+    }
+}
+
+TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOneLane) {
+  // The leaves' blocks are packed in parallel into places the serial walk fixed: the arrays
+  // must not depend on the thread count, and each triangle must sit in the blocks once (lanes
+  // past a leaf's count repeat its block's first triangle, so count distinct ids per block).
+  const Mesh mesh = test::random_soup(30'000, 23);
+  const bvh::Primitives p = bvh::gather_primitives(mesh);
+  const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
+  bvh::WideBvh4 one, many;
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    one = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 4);
+    many = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+  }
+  ASSERT_EQ(one.nodes.size(), many.nodes.size());
+  ASSERT_EQ(one.blocks.size(), many.blocks.size());
+  EXPECT_EQ(std::memcmp(one.nodes.data(), many.nodes.data(), one.nodes.size() * sizeof(bvh::WideNode4)), 0);
+  EXPECT_EQ(std::memcmp(one.blocks.data(), many.blocks.data(), one.blocks.size() * sizeof(bvh::Tri4)), 0);
+  std::vector<int> seen(mesh.triangles.size(), 0);
+  for (const bvh::Tri4& block : many.blocks)
+    for (int lane = 0; lane < 4; ++lane) {
+      bool repeat = false;
+      for (int k = 0; k < lane; ++k) repeat |= block.id[k] == block.id[lane];
+      if (!repeat) ++seen[block.id[lane]];
+    }
+  for (std::uint32_t t : p.triangle) ASSERT_EQ(seen[t], 1) << "triangle " << t;
+}
+
+TEST(BinnedSah, DepthStaysWithinTheCapOnAGeometricSeries) {
+  // Boxes at 2^-i, each half the size of the one before: the SAH peels one box per level, so
+  // without the cap the tree would be about 120 deep.
+  std::vector<Aabb> boxes;
+  for (int i = 0; i < 120; ++i) {
+    const float x = std::ldexp(1.0f, -i);
+    boxes.push_back({{x, 0, 0}, {x + 0.25f * x, 0.25f * x, 0.25f * x}});
+  }
+  const bvh::Primitives p = primitives_of(boxes);
+  for (unsigned leaf : {1u, 4u}) {
+    const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, 1);
+    const std::size_t depth = expect_valid_tree(b, p, leaf);
+    EXPECT_GT(depth, std::size_t(bvh::kMaxBinaryDepth - 33));  // the SAH went deep: the cap was needed
+    EXPECT_LE(depth, std::size_t(bvh::kMaxBinaryDepth));
+  }
+}
+
+}  // namespace
+}  // namespace quadvis
