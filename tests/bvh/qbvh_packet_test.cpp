@@ -282,6 +282,10 @@ TEST(QbvhPacket, Avx2IsOfferedAndForceableExactlyWhenTheCpuHasIt) {
   if (cpu) {
     EXPECT_EQ(default_isa(), Isa::avx2) << "the default is the best path this CPU runs";
   }
+  // Which paths have a packet kernel (the bench's packet rows follow this).
+  EXPECT_TRUE(traces_packets(Isa::avx2));
+  EXPECT_TRUE(traces_packets(Isa::scalar));
+  EXPECT_FALSE(traces_packets(Isa::sse41));
 }
 
 }  // namespace

@@ -58,7 +58,9 @@ TEST(CliBench, PacketRowsAndEndToEndJobsAgreeWithTheSingleRayAnswers) {
     EXPECT_EQ(b["ao_occluded_hits"], m["backends"][0]["ao_occluded_hits"]) << b["name"];
     EXPECT_GT(b["build_ms"].get<double>(), 0.0) << b["name"];
   }
-  EXPECT_TRUE(names.count("qbvh-sse41-packet")) << r.out;
+  // A packet row for each ISA with a packet kernel, beside its single-ray row (same hits, above).
+  EXPECT_EQ(names.count("qbvh-avx2-packet"), names.count("qbvh-avx2")) << r.out;
+  EXPECT_EQ(names.count("qbvh-sse41-packet"), 0u) << r.out;
   const bool embree = names.count("embree") != 0;
   if (embree) {
     for (const char* n : {"embree-packet8", "embree-packet16", "embree-medium"}) EXPECT_TRUE(names.count(n)) << n;

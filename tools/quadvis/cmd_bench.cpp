@@ -154,7 +154,8 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
         b.max_depth = (long long)q->stats().max_leaf_depth;
         b.tracer = q;
         out.push_back(b);
-        if (isa == Isa::scalar) continue;  // the reference's packets would only measure the reference
+        // The reference's packets would only measure the reference; sse41 has no packet kernel.
+        if (isa == Isa::scalar || !traces_packets(isa)) continue;
         // The same tree through occluded_from_origin: runs of rays sharing an origin as packets.
         b.name += "-packet";
         b.occluded = [q](std::span<const Ray> r, std::span<std::uint8_t> o) { q->occluded_from_origin(r, o); };

@@ -22,6 +22,9 @@ enum class Isa { scalar, sse41, avx2 };
 const char* isa_name(Isa isa);
 /// Every path this build has and this CPU can run, reference first.
 std::vector<Isa> available_isas();
+/// Whether Qbvh::occluded_from_origin traces packets on `isa` (avx2, and the scalar reference);
+/// elsewhere it is the single-ray loop (the same answers either way).
+bool traces_packets(Isa isa);
 /// QUADVIS_ISA if set (throws InputError on an unknown or unavailable value), else the best.
 Isa default_isa();
 

@@ -23,6 +23,8 @@ std::vector<Isa> available_isas() {
   return isas;
 }
 
+bool traces_packets(Isa isa) { return isa == Isa::avx2 || isa == Isa::scalar; }
+
 Isa default_isa() {
   const std::vector<Isa> isas = available_isas();
   const char* forced = std::getenv("QUADVIS_ISA");
