@@ -11,7 +11,8 @@ for o in "$@"; do
   case "$o" in *kernels_avx2*) obj=$o ;; esac
 done
 [ -n "$obj" ] || { echo "no kernels_avx2 object among: $*"; exit 1; }
-weak=$("$nm" -C --defined-only "$obj" | awk '$2 ~ /^[WVu]$/ { $1 = ""; $2 = ""; print }')
+# DW.ref.__gxx_personality_v0: the exception personality's address, data, the same in every file.
+weak=$("$nm" -C --defined-only "$obj" | awk '$2 ~ /^[WVu]$/ && $3 !~ /^DW\.ref\./ { $1 = ""; $2 = ""; print }')
 [ -n "$weak" ] || { echo "$obj defines no weak symbol: expected the Avx2 packet kernels"; exit 1; }
 bad=$(printf '%s\n' "$weak" | grep -v 'simd::Avx2')
 if [ -n "$bad" ]; then

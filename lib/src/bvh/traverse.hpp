@@ -130,7 +130,7 @@ inline unsigned skipped_lanes(const TraversalRay<Isa>& r, const Tri4& tri) {
 /// t of a lane that passed the sign test, with the very operations of geometry::hit_from_edges_double,
 /// without the barycentrics: what any hit needs. (Calling that function and ignoring u, v costs 1.3%
 /// more instructions on armadillo's AO rays: GCC keeps the divisions, which could trap.)
-inline bool hit_t_double(double U, double V, double W, float Az, float Bz, float Cz, float tnear, float tfar) {
+[[gnu::always_inline]] inline bool hit_t_double(double U, double V, double W, float Az, float Bz, float Cz, float tnear, float tfar) {
   const double det = U + V + W;
   if (det == 0.0) return false;
   const double T = U * Az + V * Bz + W * Cz;

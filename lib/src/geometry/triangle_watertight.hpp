@@ -24,7 +24,10 @@ struct WatertightRay {
   bool valid = false;            ///< false for a zero, NaN or infinite direction, or NaN origin
 };
 
-inline WatertightRay prepare_watertight(const Ray& ray) {
+// The functions the kernels call are always inlined: kernels_avx2.cpp is compiled with -mavx2,
+// and an out-of-line copy it emitted could be the one the linker keeps for every path
+// (tests/bvh/avx2_symbols.sh checks the object).
+[[gnu::always_inline]] inline WatertightRay prepare_watertight(const Ray& ray) {
   WatertightRay w;
   const Vec3f d = ray.dir;
   const float ax = std::fabs(d.x), ay = std::fabs(d.y), az = std::fabs(d.z);
@@ -53,14 +56,14 @@ struct TriangleHit {
 
 /// Edge functions recomputed in double from the same float inputs: exact sign (the products
 /// of two floats are exact in double, their difference correctly rounded).
-inline double edge_function_double(float px, float py, float qx, float qy) {
+[[gnu::always_inline]] inline double edge_function_double(float px, float py, float qx, float qy) {
   return double(qx) * double(py) - double(qy) * double(px);
 }
 
 /// t and the barycentrics of a hit from its edge functions in double (det = U + V + W). The
 /// window is checked on the t that is reported (rounded to float), so a hit at exactly the best
 /// t so far is still accepted and ties are decided by id.
-inline bool hit_from_edges_double(double U, double V, double W, float Az, float Bz, float Cz,
+[[gnu::always_inline]] inline bool hit_from_edges_double(double U, double V, double W, float Az, float Bz, float Cz,
                                   float tnear, float tfar, TriangleHit& hit) {
   const double det = U + V + W;
   if (det == 0.0) return false;
