@@ -80,7 +80,9 @@ struct Box {
 
 /// A centroid in an SSE register (lane 3 zero), loaded without reading past the Vec3f.
 inline __m128 load_point(const Vec3f& p) {
-  const __m128 xy = _mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(&p.x)));
+  // movq through _mm_loadl_epi64, whose operand type allows any alignment (Vec3f is 4-byte
+  // aligned; _mm_load_sd dereferences a double*, which UBSan reports as misaligned).
+  const __m128 xy = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&p.x)));
   return _mm_insert_ps(xy, _mm_load_ss(&p.z), 0x20);
 }
 
