@@ -314,6 +314,35 @@ TEST(Render, LinesAreDrawnInFrontAndHiddenBehindTheSurface) {
   EXPECT_EQ(render(bvh.get(), mesh, o).image.at(100, 100), (Rgb8{255, 0, 0}));
 }
 
+// A line from just in front of the eye and a marker beside the eye project some 10^11 pixels off
+// the image: the line is drawn where it crosses the picture, the marker nowhere, and the pixel
+// coordinates are clamped before they become ints (converting such floats is undefined: the
+// asan build's float-cast-overflow check would stop here).
+TEST(Render, LinesAndMarkersProjectedFarOffTheImageAreClipped) {
+  Mesh empty;
+  RenderOptions o;
+  o.width = 100;
+  o.height = 50;
+  o.camera = Camera{};  // eye (0, -1, 0), looking at the origin; the near plane 1e-5 away
+  const std::vector<std::uint8_t> blank = render(nullptr, empty, o).image.rgb;
+  const Vec3f beside_eye{1e5f, -1.0f + 2e-5f, 0.0f};
+  o.markers = {{beside_eye, {0, 0, 255}, 3.0f}};
+  EXPECT_EQ(render(nullptr, empty, o).image.rgb, blank);
+  o.markers.clear();
+  o.lines = {{beside_eye, {0, 0, 0}, {255, 0, 0}, 3.0f}};
+  const Image drawn = render(nullptr, empty, o).image;
+  const Projection proj(o.camera, 100, 50);
+  float x, y;
+  proj.project({0, 0, 0}, x, y);
+  EXPECT_EQ(drawn.at(int(x), int(y)), (Rgb8{255, 0, 0}));       // its end, at the centre
+  EXPECT_EQ(drawn.at(int(x) + 30, int(y)), (Rgb8{255, 0, 0}));  // on its way in from the right
+  Image reference;
+  reference.width = 100;
+  reference.height = 50;
+  reference.rgb = blank;
+  EXPECT_EQ(drawn.at(int(x) - 30, int(y)), reference.at(int(x) - 30, int(y)));  // past its end: untouched
+}
+
 TEST(Render, LinesAloneNeedNoTracer) {
   Mesh empty;
   RenderOptions o;

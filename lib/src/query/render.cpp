@@ -31,6 +31,10 @@ constexpr int kTile = 16;
 constexpr float kCreaseCosine = 0.866f;  // 30°
 
 float clamp01(float x) { return x < 0 ? 0 : (x > 1 ? 1 : x); }
+/// int(v) (truncated) within [lo, hi], v clamped first: a point just in front of the near plane
+/// projects arbitrarily far off the image, and converting a float outside int's range (or NaN,
+/// which gives lo) to int is undefined.
+int pixel_coordinate(float v, int lo, int hi) { return v >= float(hi) ? hi : (v > float(lo) ? int(v) : lo); }
 
 struct Rgbf {
   float r = 0, g = 0, b = 0;
@@ -306,15 +310,16 @@ void draw_line(Canvas& canvas, const std::vector<float>& depth, const Projection
   const float cosine = len > 0 ? std::fabs(dmajor) / len : 1.0f;
   const float half = 0.5f * line.width;
   const int limit_major = steep ? canvas.height() : canvas.width();
-  const int lo = std::max(0, int(std::floor(std::min(major0, major1))));
-  const int hi = std::min(limit_major - 1, int(std::floor(std::max(major0, major1))));
+  const int limit_minor = steep ? canvas.width() : canvas.height();
+  const int lo = pixel_coordinate(std::floor(std::min(major0, major1)), 0, limit_major);
+  const int hi = pixel_coordinate(std::floor(std::max(major0, major1)), -1, limit_major - 1);
   const Rgbf colour = to_float(line.colour);
   const int spread = int(std::ceil(half + 1.0f));
   for (int m = lo; m <= hi; ++m) {
     const float s = std::fabs(dmajor) > 0 ? clamp01((float(m) + 0.5f - major0) / dmajor) : 0.0f;
     const float minor = minor0 + (minor1 - minor0) * s;
     const float z = 1.0f / ((1.0f - s) / za + s / zb);  // 1/z is linear in image space
-    const int c = int(std::floor(minor));
+    const int c = pixel_coordinate(std::floor(minor), -spread - 1, limit_minor + spread);
     for (int k = c - spread; k <= c + spread; ++k) {
       const float d = std::fabs(float(k) + 0.5f - minor) * cosine;
       const float cover = clamp01(half + 0.5f - d);
@@ -335,8 +340,9 @@ void draw_marker(Canvas& canvas, const std::vector<float>& depth, const Projecti
   const int r = int(std::ceil(m.radius + 1.0f));
   const Rgbf fill = to_float(m.colour);
   const Rgbf rim{fill.r * 0.25f, fill.g * 0.25f, fill.b * 0.25f};
-  for (int y = int(cy) - r; y <= int(cy) + r; ++y)
-    for (int x = int(cx) - r; x <= int(cx) + r; ++x) {
+  const int iy = pixel_coordinate(cy, -r - 1, canvas.height() + r), ix = pixel_coordinate(cx, -r - 1, canvas.width() + r);
+  for (int y = iy - r; y <= iy + r; ++y)
+    for (int x = ix - r; x <= ix + r; ++x) {
       if (x < 0 || y < 0 || x >= canvas.width() || y >= canvas.height()) continue;
       if (!in_front(z, depth[std::size_t(y) * std::size_t(canvas.width()) + std::size_t(x)])) continue;
       const float d = std::hypot(float(x) + 0.5f - cx, float(y) + 0.5f - cy);
