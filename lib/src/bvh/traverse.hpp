@@ -27,6 +27,7 @@ struct TraversalRay {
   using VF = simd::VFloat4<Isa>;
   VF ox, oy, oz;   // origin, broadcast
   VF ix, iy, iz;   // 1/dir, exactly (±inf for a zero component; see box_test)
+  VF fx, fy, fz;   // 1/dir * kRobustFarScale, for the far planes (box_test)
   // Byte offsets into a WideNode4 of the near and far planes of each axis, picked once by the
   // direction's sign (lo_a and hi_a are adjacent 16-byte arrays), so box_test does no selects.
   std::uint32_t near_x, near_y, near_z, far_x, far_y, far_z;
@@ -66,6 +67,9 @@ struct TraversalRay {
     ix = VF::broadcast(inv_x);
     iy = VF::broadcast(inv_y);
     iz = VF::broadcast(inv_z);
+    fx = VF::broadcast(inv_x * kRobustFarScale);
+    fy = VF::broadcast(inv_y * kRobustFarScale);
+    fz = VF::broadcast(inv_z * kRobustFarScale);
     const auto planes = [](bool neg, std::uint32_t lo, std::uint32_t& near, std::uint32_t& far) {
       near = neg ? lo + 16 : lo;
       far = neg ? lo : lo + 16;
@@ -84,27 +88,32 @@ static_assert(offsetof(WideNode4, hi_x) == offsetof(WideNode4, lo_x) + 16 &&
 /// Bit i set when child i's box overlaps the ray on [tnear, tfar]; entry[i] its entry distance.
 /// The exit distance, including the ray's own tfar, is scaled by kRobustFarScale: the box of
 /// a triangle hit exactly at tfar (an inclusive bound, or the best hit so far) is never culled,
-/// so every triangle tied at the closest distance is tested and the lowest id wins.
+/// so every triangle tied at the closest distance is tested and the lowest id wins. The scale
+/// is folded into the far planes' reciprocals (TraversalRay::fx = fl(1/dir · scale)) and into
+/// the caller's tfar, which takes the multiply off each node's dependency chain and keeps the
+/// bound: fl((plane − o) · fl(fl(1/d) · s)) carries the same four roundings as
+/// fl(fl((plane − o) · fl(1/d)) · s), and fl(min(a, b) · s) = min(fl(a · s), fl(b · s)) as
+/// rounding is monotonic.
 /// Near and far planes are picked by the direction's sign, so an empty slot (lo = +inf,
 /// hi = -inf) gives entry +inf > exit -inf and is never hit. A zero direction component gives
 /// ±inf distances, or NaN when the origin lies exactly on that slab's plane; SSE min/max return
 /// their second operand when either is NaN, so the per-axis distances go first and the ray's
 /// own (finite) tnear/tfar last: a NaN axis then constrains nothing, which is conservative.
-/// `tnear` and `tfar_scaled_input` are the broadcast tnear and tfar (tfar is scaled here).
+/// `tnear` and `tfar_scaled` are the broadcast tnear and fl(tfar · kRobustFarScale).
 template <class Isa>
 [[gnu::always_inline]] inline unsigned box_test(const TraversalRay<Isa>& r, const WideNode4& n, simd::VFloat4<Isa> tnear,
-                                                simd::VFloat4<Isa> tfar, simd::VFloat4<Isa>& entry) {
+                                                simd::VFloat4<Isa> tfar_scaled, simd::VFloat4<Isa>& entry) {
   using VF = simd::VFloat4<Isa>;
   const char* base = reinterpret_cast<const char*>(&n);
   const auto plane = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
   const VF near_x = (plane(r.near_x) - r.ox) * r.ix;
   const VF near_y = (plane(r.near_y) - r.oy) * r.iy;
   const VF near_z = (plane(r.near_z) - r.oz) * r.iz;
-  const VF far_x = (plane(r.far_x) - r.ox) * r.ix;
-  const VF far_y = (plane(r.far_y) - r.oy) * r.iy;
-  const VF far_z = (plane(r.far_z) - r.oz) * r.iz;
+  const VF far_x = (plane(r.far_x) - r.ox) * r.fx;
+  const VF far_y = (plane(r.far_y) - r.oy) * r.fy;
+  const VF far_z = (plane(r.far_z) - r.oz) * r.fz;
   entry = vmax(near_x, vmax(near_y, vmax(near_z, tnear)));
-  const VF exit = vmin(far_x, vmin(far_y, vmin(far_z, tfar))) * VF::broadcast(kRobustFarScale);
+  const VF exit = vmin(far_x, vmin(far_y, vmin(far_z, tfar_scaled)));
   return cmp_le(entry, exit);
 }
 
@@ -243,7 +252,7 @@ template <class Isa, bool AnyHit>
                                               std::uint32_t start, std::uint32_t start_blocks) {
   using VF = simd::VFloat4<Isa>;
   const VF tnear_v = r.tnear;
-  VF tfar_v = VF::broadcast(tfar);
+  VF tfar_v = VF::broadcast(tfar * kRobustFarScale);
   bool found = false;
 
   // ref: inner node index, or kLeafBit | first block; blocks: the leaf's block count.
@@ -339,7 +348,7 @@ template <class Isa, bool AnyHit>
           }
         }
       }
-      tfar_v = VF::broadcast(tfar);
+      tfar_v = VF::broadcast(tfar * kRobustFarScale);
     }
     // Pop the next entry (closest hit: skipping those now farther than the best hit).
     for (;;) {

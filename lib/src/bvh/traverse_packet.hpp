@@ -55,7 +55,7 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
   // values and are never in a mask.
   alignas(TR) unsigned char storage[W * sizeof(TR)];
   TR* tr = reinterpret_cast<TR*>(storage);
-  alignas(32) float ix[W], iy[W], iz[W], tn[W], tf[W];
+  alignas(32) float ix[W], iy[W], iz[W], fx[W], fy[W], fz[W], tn[W], tf[W];
   unsigned active = 0;
   for (unsigned k = 0; k < m; ++k) {
     const Ray& ray = rays[lane_ray[k]];
@@ -64,18 +64,21 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
     ix[k] = 1.0f / ray.dir.x;  // TraversalRay's reciprocals, the same division
     iy[k] = 1.0f / ray.dir.y;
     iz[k] = 1.0f / ray.dir.z;
+    fx[k] = ix[k] * kRobustFarScale;  // box_test's far-plane reciprocals and scaled tfar
+    fy[k] = iy[k] * kRobustFarScale;
+    fz[k] = iz[k] * kRobustFarScale;
     tn[k] = ray.tnear;
-    tf[k] = ray.tfar;
+    tf[k] = ray.tfar * kRobustFarScale;
     if (r->w.valid) active |= 1u << k;  // an invalid ray answers 0, as trace() does
   }
-  for (unsigned k = m; k < W; ++k) ix[k] = iy[k] = iz[k] = tn[k] = tf[k] = 1.0f;
+  for (unsigned k = m; k < W; ++k) ix[k] = iy[k] = iz[k] = fx[k] = fy[k] = fz[k] = tn[k] = tf[k] = 1.0f;
   if (!active || !bvh.nodes) return;
 
   const Vec3f o = rays[lane_ray[0]].origin;
   const VF o_x = VF::broadcast(o.x), o_y = VF::broadcast(o.y), o_z = VF::broadcast(o.z);
   const PF inv_x = PF::load(ix), inv_y = PF::load(iy), inv_z = PF::load(iz);
-  const PF tnear = PF::load(tn), tfar = PF::load(tf);
-  const PF far_scale = PF::broadcast(kRobustFarScale);
+  const PF far_inv_x = PF::load(fx), far_inv_y = PF::load(fy), far_inv_z = PF::load(fz);
+  const PF tnear = PF::load(tn), tfar_scaled = PF::load(tf);
 
   struct Entry {
     std::uint32_t ref;     // inner node index, or kLeafBit | first block
@@ -110,11 +113,11 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
         const PF near_x = select_by_sign(lx, hx, inv_x) * inv_x;
         const PF near_y = select_by_sign(ly, hy, inv_y) * inv_y;
         const PF near_z = select_by_sign(lz, hz, inv_z) * inv_z;
-        const PF far_x = select_by_sign(hx, lx, inv_x) * inv_x;
-        const PF far_y = select_by_sign(hy, ly, inv_y) * inv_y;
-        const PF far_z = select_by_sign(hz, lz, inv_z) * inv_z;
+        const PF far_x = select_by_sign(hx, lx, inv_x) * far_inv_x;
+        const PF far_y = select_by_sign(hy, ly, inv_y) * far_inv_y;
+        const PF far_z = select_by_sign(hz, lz, inv_z) * far_inv_z;
         const PF entry = vmax(near_x, vmax(near_y, vmax(near_z, tnear)));
-        const PF exit = vmin(far_x, vmin(far_y, vmin(far_z, tfar))) * far_scale;
+        const PF exit = vmin(far_x, vmin(far_y, vmin(far_z, tfar_scaled)));
         hit[c] = cmp_le(entry, exit) & cur_mask;
         if (hit[c]) (node.child[c] & kLeafBit ? leaves : inner) |= 1u << c;
       }
