@@ -419,6 +419,24 @@ TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOne
   for (std::uint32_t t : p.triangle) ASSERT_EQ(seen[t], 1) << "triangle " << t;
 }
 
+TEST(GatherPrimitives, BoxesAndCentroidsBitForBitThoseOfAabbExtendEvenForSignedZeros) {
+  // gather_primitives computes the boxes three lanes at once; the tree depends on their bits,
+  // so they must be Aabb::extend's and Aabb::center's exactly, -0 against +0 included.
+  Mesh mesh = test::random_soup(2'000, 29);
+  const float zeros[] = {0.0f, -0.0f};
+  for (std::size_t v = 0; v < mesh.positions.size(); v += 3) mesh.positions[v].y = zeros[(v / 3) % 2];
+  for (std::size_t v = 1; v < mesh.positions.size(); v += 5) mesh.positions[v].y = zeros[(v / 5) % 2];
+  const bvh::Primitives p = bvh::gather_primitives(mesh);
+  ASSERT_GT(p.triangle.size(), 1'900u);
+  for (std::size_t i = 0; i < p.triangle.size(); ++i) {
+    Aabb b;
+    for (std::uint32_t v : mesh.triangles[p.triangle[i]]) b.extend(mesh.positions[v]);
+    const Vec3f c = b.center();
+    ASSERT_TRUE(same_box(p.boxes[i], b)) << "primitive " << i;
+    ASSERT_EQ(std::memcmp(&p.centroids[i], &c, sizeof(Vec3f)), 0) << "primitive " << i;
+  }
+}
+
 TEST(BinnedSah, DepthStaysWithinTheCapOnAGeometricSeries) {
   // Boxes at 2^-i, each half the size of the one before: the SAH peels one box per level, so
   // without the cap the tree would be about 120 deep.

@@ -1,5 +1,6 @@
 #include "bvh/build_binned_sah.hpp"
 
+#include "bvh/primitives.hpp"
 #include "bvh/wide_node.hpp"
 
 #include <quadvis/error.hpp>
@@ -78,14 +79,6 @@ struct Box {
   }
 };
 
-/// A centroid in an SSE register (lane 3 zero), loaded without reading past the Vec3f.
-inline __m128 load_point(const Vec3f& p) {
-  // movq through _mm_loadl_epi64, whose operand type allows any alignment (Vec3f is 4-byte
-  // aligned; _mm_load_sd dereferences a double*, which UBSan reports as misaligned).
-  const __m128 xy = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&p.x)));
-  return _mm_insert_ps(xy, _mm_load_ss(&p.z), 0x20);
-}
-
 /// Per axis, per bin: the union of the boxes and their count. Only the first `bins` of each
 /// axis are used, and only those are cleared.
 struct Bins {
@@ -104,19 +97,13 @@ struct BinMapping {
   Vec3f lo;
   Vec3f scale;  // bins / extent per axis, 0 where the extent is 0
   unsigned bins;
-  unsigned bin(Vec3f c, int axis) const {
-    const float f = (c[axis] - lo[axis]) * scale[axis];
-    // f can round up to `bins` for the largest centroid, and is inf or NaN when the extent is
-    // subnormal (the scale overflows): clamp before converting (found by fuzzing; converting
-    // an out-of-range float is undefined).
-    if (!(f > 0.0f)) return 0;
-    if (f >= float(bins - 1)) return bins - 1;
-    return static_cast<unsigned>(f);
-  }
 };
 
-/// BinMapping::bin for the three axes at once, with the same result: max(f, 0) turns NaN into
-/// 0 (maxps returns its second operand when either is NaN), min(f, bins - 1) clamps inf.
+/// The bins of a centroid on the three axes at once: f = (c - lo) * scale truncated. f can
+/// round up to `bins` for the largest centroid, and is inf or NaN when the extent is subnormal
+/// (the scale overflows), so it is clamped before converting (found by fuzzing; converting an
+/// out-of-range float is undefined): max(f, 0) turns NaN into 0 (maxps returns its second
+/// operand when either is NaN), min(f, bins - 1) clamps inf.
 struct BinMapping4 {
   __m128 lo, scale, top;
   explicit BinMapping4(const BinMapping& m)
@@ -137,10 +124,12 @@ struct Context {
   unsigned bins;
   unsigned packing;
   int packing_shift;  // log2(packing) when a power of two, else -1
+  /// tests(n) for the small n of every sweep below the top of the tree, looked up.
+  std::array<double, kFineBinning + 1> small_tests;
   /// Triangle tests a leaf of n primitives costs: one per packed group of `packing`.
-  double tests(std::uint32_t n) const {
-    const std::uint32_t groups = packing_shift >= 0 ? (n + packing - 1) >> packing_shift : (n + packing - 1) / packing;
-    return double(groups);
+  double tests(std::uint32_t n) const { return n <= kFineBinning ? small_tests[n] : groups(n); }
+  double groups(std::uint32_t n) const {
+    return double(packing_shift >= 0 ? (n + packing - 1) >> packing_shift : (n + packing - 1) / packing);
   }
 };
 
@@ -169,13 +158,12 @@ std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, uns
                         std::uint32_t begin, std::uint32_t end, Aabb& left_centroids,
                         Aabb& right_centroids) {
   auto& prims = ctx.prims;
-  // BinMapping::bin on all three axes at once (the same bins the sweep counted), one lane kept.
-  const BinMapping4 map4(map);
-  const __m128i split4 = _mm_set1_epi32(int(split));
-  const auto left = [&](std::uint32_t p) {
-    const __m128i below = _mm_cmplt_epi32(map4.bins(load_point(ctx.centroids[p])), split4);
-    return (_mm_movemask_ps(_mm_castsi128_ps(below)) >> axis) & 1;
-  };
+  // BinMapping4::bins(c)[axis] < split, on the one axis: with f = (c - lo) * scale (the same
+  // float operations), the bin is below `split` exactly when f < split or f is NaN (binned to
+  // 0; split >= 1), since truncating a non-negative f clamped to bins - 1 >= split is below the
+  // integer split exactly when f is.
+  const float lo = map.lo[axis], scale = map.scale[axis], threshold = float(split);
+  const auto left = [&](std::uint32_t p) { return !((ctx.centroids[p][axis] - lo) * scale >= threshold); };
   Box lc = Box::empty(), rc = Box::empty();
   std::uint32_t i = begin, j = end;
   for (;;) {
@@ -502,7 +490,8 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
   for (std::uint32_t i = 0; i < bvh.prim_index.size(); ++i) bvh.prim_index[i] = i;
   if (boxes.empty()) return bvh;
   const int shift = std::has_single_bit(leaf_packing) ? std::countr_zero(leaf_packing) : -1;
-  Context ctx{boxes, centroids, bvh.prim_index, options.max_leaf_size, options.bins, leaf_packing, shift};
+  Context ctx{boxes, centroids, bvh.prim_index, options.max_leaf_size, options.bins, leaf_packing, shift, {}};
+  for (std::uint32_t n = 0; n <= kFineBinning; ++n) ctx.small_tests[n] = ctx.groups(n);
   const auto root = build_range(ctx, 0, std::uint32_t(boxes.size()), 0, range_bounds(ctx, 0, std::uint32_t(boxes.size())));
   bvh.nodes.reserve(node_count(*root));
   flatten(*root, bvh.nodes);

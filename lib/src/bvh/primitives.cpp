@@ -23,10 +23,18 @@ Primitives gather_primitives(const Mesh& mesh) {
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, p.triangle.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       const Triangle& t = mesh.triangles[p.triangle[i]];
-      Aabb b;
-      for (int k = 0; k < 3; ++k) b.extend(mesh.positions[t[k]]);
-      p.boxes[i] = b;
-      p.centroids[i] = b.center();
+      // Aabb::extend and Aabb::center with the same float operations, three lanes at once.
+      const __m128 a = load_point(mesh.positions[t[0]]), b = load_point(mesh.positions[t[1]]),
+                   c = load_point(mesh.positions[t[2]]);
+      // minps(x, y) is x < y ? x : y, as Aabb::extend(x) on a box at y (the order decides -0 vs +0).
+      const __m128 lo = _mm_min_ps(c, _mm_min_ps(b, a)), hi = _mm_max_ps(c, _mm_max_ps(b, a));
+      const __m128 center = _mm_mul_ps(_mm_add_ps(lo, hi), _mm_set1_ps(0.5f));
+      alignas(16) float l[4], h[4], m[4];
+      _mm_store_ps(l, lo);
+      _mm_store_ps(h, hi);
+      _mm_store_ps(m, center);
+      p.boxes[i] = {{l[0], l[1], l[2]}, {h[0], h[1], h[2]}};
+      p.centroids[i] = {m[0], m[1], m[2]};
     }
   });
   return p;
