@@ -24,6 +24,7 @@
 #include <string>
 #include <system_error>
 #include <variant>
+#include <optional>
 
 namespace quadvis::fuzz {
 namespace {
@@ -199,8 +200,9 @@ void qbvh(const std::uint8_t* data, std::size_t size) {
     require(std::string_view(e.what()).rfind(file.path().string() + ": ", 0) == 0,
             "the message does not start with the file name: " + std::string(e.what()));
   };
+  std::optional<QbvhFileInfo> info;
   try {
-    (void)read_qbvh_info(file.path());
+    info = read_qbvh_info(file.path());
   } catch (const InputError& e) {
     refused(e);
   }
@@ -232,9 +234,10 @@ void qbvh(const std::uint8_t* data, std::size_t size) {
                 std::memcmp(&got[i].v, &want[i].v, sizeof(float)) == 0,
             "a loaded tree answers intersect() unlike the built one");
   }
-  require(loaded->stats().triangles == built->stats().triangles &&
-              loaded->stats().leaves == built->stats().leaves,
-          "a loaded tree's statistics are not the built one's");
+  require(info.has_value(), "load_qbvh accepted a file read_qbvh_info refused");
+  require(loaded->stats().triangles == built->stats().triangles && loaded->stats().leaves == info->stats.leaves &&
+              loaded->stats().inner_nodes == info->stats.inner_nodes,
+          "a loaded tree's statistics are not the file's, or it holds other triangles than the built one");
 }
 
 void csv(const std::uint8_t* data, std::size_t size) {
