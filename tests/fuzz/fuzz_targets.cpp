@@ -21,10 +21,10 @@
 #include <cstring>
 #include <exception>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <system_error>
 #include <variant>
-#include <optional>
 
 namespace quadvis::fuzz {
 namespace {
