@@ -28,14 +28,17 @@ u64 with_overhead(double bytes) { return u64(bytes * 1.10) + (u64(8) << 20); }
 
 /// The quad-BVH's build (bvh/qbvh_tracer.cpp Qbvh::build), per non-degenerate triangle, with the
 /// binary tree's node count at most 0.6 T (leaves hold up to 4 triangles, 3.7–3.8 on average):
-///   gather_primitives: boxes 24 + centroids 12 + triangle ids 4 grown by push_back (up to 8) = 44
-///   build_binned_sah:  prim_index 4, the BuildNode tree (48 B + malloc's 16 a node) 0.6 × 64 = 38.4,
-///                      the flattened nodes 0.6 × 32 = 19.2 (reserved: 2 T × 32 = 64)
+///   gather_primitives: boxes 24 + centroids 12 + triangle ids 4 (reserved) = 40, counted as 44
+///   build_binned_sah:  the 48-byte primitive records it partitions (freed before flattening), the
+///                      BuildNode tree (48 B + malloc's 16 a node) 0.6 × 64 = 38.4, prim_index 4,
+///                      then the flattened nodes 0.6 × 32 = 19.2 (reserved: 2 T × 32 = 64)
 ///   collapse_to_wide:  the tree kept, ≤ 62 (58.5–60 measured: 128-byte nodes, 160-byte blocks of
 ///                      4 triangles; reserved: nodes/3 × 128 + T/3 × 160 ≈ 79)
+/// The peak is the larger of the two phases (with the records: 44 + 48 + 38.4 + 4 = 134.4).
 constexpr double kQbvhTree = 62, kQbvhTreeReserved = 79;
-constexpr double kQbvhBuildResident = 44 + 4 + 38.4 + 19.2 + kQbvhTree;
-constexpr double kQbvhBuildVirtual = 44 + 4 + 38.4 + 64 + kQbvhTreeReserved;
+constexpr double kQbvhRecordsPhase = 44 + 48 + 38.4 + 4;
+constexpr double kQbvhBuildResident = std::max(kQbvhRecordsPhase, 44 + 4 + 38.4 + 19.2 + kQbvhTree);
+constexpr double kQbvhBuildVirtual = std::max(kQbvhRecordsPhase, 44 + 4 + 38.4 + 64 + kQbvhTreeReserved);
 /// The binary BVH (bvh/bvh2_tracer.cpp): the same primitives, leaves of about 2 triangles, so
 /// about 1.1 T nodes; the tree kept is 73–78 B/T (32-byte nodes and its triangle copies).
 constexpr double kBvh2Tree = 80;

@@ -7,6 +7,7 @@
 
 #include <smmintrin.h>
 #include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 #include <tbb/parallel_reduce.h>
 
@@ -14,8 +15,10 @@
 #include <array>
 #include <bit>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <memory>
+#include <new>
 #include <stdexcept>
 #include <string>
 
@@ -41,6 +44,52 @@ constexpr std::uint32_t kFineBinning = 64;
 // within kMaxBinaryDepth, which bounds the traversal stacks.
 constexpr int kSahDepthLimit = kMaxBinaryDepth - 33;
 
+/// One primitive as the builder moves it: its box, its centroid and its input index in 48
+/// aligned bytes, partitioned in place so that every pass below the root streams contiguous
+/// memory (an array of indices into the boxes and centroids would read them at random once a
+/// range's indices are scattered, a DRAM access each on meshes larger than the caches).
+/// Lanes 3 of lo and hi are 0.0f, so box arithmetic on them stays in normal floats; lane 3 of
+/// the centroid holds the index, so centroid arithmetic blends it out first (centroid_of).
+struct alignas(16) PrimRef {
+  float lo[4];
+  float hi[4];
+  float c[3];
+  std::uint32_t id;
+};
+static_assert(sizeof(PrimRef) == 48);
+
+/// The centroid in an SSE register, lane 3 (the index) zeroed, for arithmetic.
+inline __m128 centroid_of(const PrimRef& r) { return _mm_blend_ps(_mm_load_ps(r.c), _mm_setzero_ps(), 0x8); }
+/// The centroid as is (lane 3: the index's bits), for min and max only, whose lane 3 is never read.
+inline __m128 centroid_raw(const PrimRef& r) { return _mm_load_ps(r.c); }
+
+/// The records' storage. From 8 MiB on it is 2 MiB-aligned and advised as transparent huge
+/// pages, so that first touching it costs one page fault per 2 MiB instead of per 4 KiB
+/// (advise_huge_pages); smaller arrays (every small mesh, every test) get plain 64-byte-aligned
+/// memory, not a 2 MiB page each.
+struct RefArray {
+  PrimRef* data = nullptr;
+  explicit RefArray(std::size_t n) {
+    constexpr std::size_t kHuge = std::size_t(2) << 20;
+    const std::size_t wanted = n * sizeof(PrimRef);
+    const bool huge = wanted >= 4 * kHuge;
+    const std::size_t align = huge ? kHuge : 64;
+    const std::size_t bytes = (wanted + align - 1) / align * align;  // aligned_alloc wants a multiple
+    void* p = std::aligned_alloc(align, bytes);
+    if (!p) throw std::bad_alloc();
+    if (huge) advise_huge_pages(p, bytes);
+    data = static_cast<PrimRef*>(p);
+  }
+  RefArray(const RefArray&) = delete;
+  RefArray& operator=(const RefArray&) = delete;
+  ~RefArray() { release(); }
+  void release() {
+    std::free(data);
+    data = nullptr;
+  }
+  PrimRef& operator[](std::size_t i) const { return data[i]; }
+};
+
 struct BuildNode {
   Aabb bounds;
   std::uint32_t begin = 0, end = 0;
@@ -59,6 +108,8 @@ struct Box {
     const __m128 tail = _mm_loadu_ps(f + 2);  // lo.z hi.x hi.y hi.z
     return {_mm_loadu_ps(f), _mm_shuffle_ps(tail, tail, _MM_SHUFFLE(3, 3, 2, 1))};
   }
+  /// A record's box: two aligned loads, lanes 0-2 the same floats as of(Aabb) gives.
+  static Box of(const PrimRef& r) { return {_mm_load_ps(r.lo), _mm_load_ps(r.hi)}; }
   void extend(const Box& b) {
     lo = _mm_min_ps(lo, b.lo);
     hi = _mm_max_ps(hi, b.hi);
@@ -117,9 +168,7 @@ struct BinMapping4 {
 };
 
 struct Context {
-  std::span<const Aabb> boxes;
-  std::span<const Vec3f> centroids;
-  std::vector<std::uint32_t>& prims;
+  std::span<PrimRef> prims;
   unsigned max_leaf;
   unsigned bins;
   unsigned packing;
@@ -142,11 +191,11 @@ RangeBounds range_bounds(const Context& ctx, std::uint32_t begin, std::uint32_t 
   Box b = Box::empty();
   Box c = Box::empty();
   for (std::uint32_t i = begin; i < end; ++i) {
-    const std::uint32_t p = ctx.prims[i];
-    const __m128 cp = load_point(ctx.centroids[p]);
+    const PrimRef& p = ctx.prims[i];
+    const __m128 cp = centroid_raw(p);
     c.lo = _mm_min_ps(c.lo, cp);
     c.hi = _mm_max_ps(c.hi, cp);
-    b.extend(Box::of(ctx.boxes[p]));
+    b.extend(Box::of(p));
   }
   return {b.aabb(), c.aabb()};
 }
@@ -157,23 +206,23 @@ RangeBounds range_bounds(const Context& ctx, std::uint32_t begin, std::uint32_t 
 std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, unsigned split,
                         std::uint32_t begin, std::uint32_t end, Aabb& left_centroids,
                         Aabb& right_centroids) {
-  auto& prims = ctx.prims;
+  const std::span<PrimRef> prims = ctx.prims;
   // BinMapping4::bins(c)[axis] < split, on the one axis: with f = (c - lo) * scale (the same
   // float operations), the bin is below `split` exactly when f < split or f is NaN (binned to
   // 0; split >= 1), since truncating a non-negative f clamped to bins - 1 >= split is below the
   // integer split exactly when f is.
   const float lo = map.lo[axis], scale = map.scale[axis], threshold = float(split);
-  const auto left = [&](std::uint32_t p) { return !((ctx.centroids[p][axis] - lo) * scale >= threshold); };
+  const auto left = [&](const PrimRef& p) { return !((p.c[axis] - lo) * scale >= threshold); };
   Box lc = Box::empty(), rc = Box::empty();
   std::uint32_t i = begin, j = end;
   for (;;) {
     while (i < j && left(prims[i])) {
-      const __m128 c = load_point(ctx.centroids[prims[i++]]);
+      const __m128 c = centroid_raw(prims[i++]);
       lc.lo = _mm_min_ps(lc.lo, c);
       lc.hi = _mm_max_ps(lc.hi, c);
     }
     while (i < j && !left(prims[j - 1])) {
-      const __m128 c = load_point(ctx.centroids[prims[--j]]);
+      const __m128 c = centroid_raw(prims[--j]);
       rc.lo = _mm_min_ps(rc.lo, c);
       rc.hi = _mm_max_ps(rc.hi, c);
     }
@@ -187,9 +236,9 @@ std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, uns
 
 void bin_range(const Context& ctx, const BinMapping4& map, std::uint32_t begin, std::uint32_t end, Bins& bins) {
   for (std::uint32_t i = begin; i < end; ++i) {
-    const std::uint32_t p = ctx.prims[i];
-    const __m128i k = map.bins(load_point(ctx.centroids[p]));
-    const Box box = Box::of(ctx.boxes[p]);
+    const PrimRef& p = ctx.prims[i];
+    const __m128i k = map.bins(centroid_of(p));
+    const Box box = Box::of(p);
     const unsigned kx = unsigned(_mm_cvtsi128_si32(k));
     const unsigned ky = unsigned(_mm_extract_epi32(k, 1));
     const unsigned kz = unsigned(_mm_extract_epi32(k, 2));
@@ -273,9 +322,9 @@ std::uint32_t median_split(const Context& ctx, std::uint32_t begin, std::uint32_
   if (e[axis] > 0) {
     // Ties broken by primitive index: a total order, so the result is deterministic.
     std::nth_element(ctx.prims.begin() + begin, ctx.prims.begin() + mid, ctx.prims.begin() + end,
-                     [&](std::uint32_t a, std::uint32_t b) {
-                       const float ca = ctx.centroids[a][axis], cb2 = ctx.centroids[b][axis];
-                       return ca < cb2 || (ca == cb2 && a < b);
+                     [&](const PrimRef& a, const PrimRef& b) {
+                       const float ca = a.c[axis], cb2 = b.c[axis];
+                       return ca < cb2 || (ca == cb2 && a.id < b.id);
                      });
   }
   return mid;
@@ -325,13 +374,11 @@ bool prefers_leaf(const Context& ctx, std::uint32_t n, double area, double split
                                      RangeBounds& right) {
   const std::uint32_t n = end - begin;
   const Aabb& cb = range.centroids;
-  std::uint32_t prim[kExactSweepMax];
+  PrimRef prim[kExactSweepMax];
   Box box[kExactSweepMax];
-  alignas(16) float cent[kExactSweepMax][4];
   for (std::uint32_t i = 0; i < n; ++i) {
     prim[i] = ctx.prims[begin + i];
-    box[i] = Box::of(ctx.boxes[prim[i]]);
-    _mm_store_ps(cent[i], load_point(ctx.centroids[prim[i]]));
+    box[i] = Box::of(prim[i]);
   }
   std::uint8_t order[3][kExactSweepMax];
   double right_cost[kExactSweepMax];
@@ -343,7 +390,7 @@ bool prefers_leaf(const Context& ctx, std::uint32_t n, double area, double split
     // an order fixed by the input alone.
     std::uint64_t key[kExactSweepMax];
     for (std::uint32_t i = 0; i < n; ++i) {
-      const std::uint32_t b = std::bit_cast<std::uint32_t>(cent[i][axis] + 0.0f);
+      const std::uint32_t b = std::bit_cast<std::uint32_t>(prim[i].c[axis] + 0.0f);
       const std::uint32_t ordered = b ^ (std::uint32_t(std::int32_t(b) >> 31) | 0x80000000u);
       const std::uint64_t k = (std::uint64_t(ordered) << 8) | i;
       std::uint32_t j = i;
@@ -372,7 +419,7 @@ bool prefers_leaf(const Context& ctx, std::uint32_t n, double area, double split
   for (std::uint32_t i = 0; i < n; ++i) {
     const std::uint8_t x = o[i];
     ctx.prims[begin + i] = prim[x];
-    const __m128 c = _mm_load_ps(cent[x]);
+    const __m128 c = centroid_raw(prim[x]);
     if (i < best.bin) {
       lb.extend(box[x]);
       lcl = _mm_min_ps(lcl, c);
@@ -486,13 +533,33 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
   if (boxes.size() >= kLeafBit)
     throw InputError(std::to_string(boxes.size()) + " triangles: more than the BVH's index range holds (2^31 - 1)");
   BinaryBvh bvh;
-  bvh.prim_index.resize(boxes.size());
-  for (std::uint32_t i = 0; i < bvh.prim_index.size(); ++i) bvh.prim_index[i] = i;
   if (boxes.empty()) return bvh;
+  const std::size_t n = boxes.size();
+  // The records, filled in parallel (and first touched there), uninitialized until then.
+  RefArray refs(n);
+  constexpr std::size_t kGrain = 1u << 12;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kGrain), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const Aabb& b = boxes[i];
+      const Vec3f& c = centroids[i];
+      PrimRef& p = refs[i];
+      p.lo[0] = b.lo.x, p.lo[1] = b.lo.y, p.lo[2] = b.lo.z, p.lo[3] = 0.0f;
+      p.hi[0] = b.hi.x, p.hi[1] = b.hi.y, p.hi[2] = b.hi.z, p.hi[3] = 0.0f;
+      p.c[0] = c.x, p.c[1] = c.y, p.c[2] = c.z;
+      p.id = std::uint32_t(i);
+    }
+  });
   const int shift = std::has_single_bit(leaf_packing) ? std::countr_zero(leaf_packing) : -1;
-  Context ctx{boxes, centroids, bvh.prim_index, options.max_leaf_size, options.bins, leaf_packing, shift, {}};
-  for (std::uint32_t n = 0; n <= kFineBinning; ++n) ctx.small_tests[n] = ctx.groups(n);
-  const auto root = build_range(ctx, 0, std::uint32_t(boxes.size()), 0, range_bounds(ctx, 0, std::uint32_t(boxes.size())));
+  Context ctx{{refs.data, n}, options.max_leaf_size, options.bins, leaf_packing, shift, {}};
+  for (std::uint32_t k = 0; k <= kFineBinning; ++k) ctx.small_tests[k] = ctx.groups(k);
+  const auto root = build_range(ctx, 0, std::uint32_t(n), 0, range_bounds(ctx, 0, std::uint32_t(n)));
+  // Leaf order → input primitive, from the records' final order; the records go before the
+  // flattened nodes are allocated, so the two never coexist.
+  bvh.prim_index.resize(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kGrain), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) bvh.prim_index[i] = refs[i].id;
+  });
+  refs.release();
   bvh.nodes.reserve(node_count(*root));
   flatten(*root, bvh.nodes);
   return bvh;
