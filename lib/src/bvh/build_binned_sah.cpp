@@ -102,13 +102,7 @@ struct BuildNode {
 struct Box {
   __m128 lo, hi;
   static Box empty() { return {_mm_set1_ps(INFINITY), _mm_set1_ps(-INFINITY)}; }
-  /// An Aabb's six floats, loaded without reading past them (the second load starts at lo.z).
-  static Box of(const Aabb& b) {
-    const float* f = &b.lo.x;
-    const __m128 tail = _mm_loadu_ps(f + 2);  // lo.z hi.x hi.y hi.z
-    return {_mm_loadu_ps(f), _mm_shuffle_ps(tail, tail, _MM_SHUFFLE(3, 3, 2, 1))};
-  }
-  /// A record's box: two aligned loads, lanes 0-2 the same floats as of(Aabb) gives.
+  /// A record's box: two aligned loads (lanes 3 are 0).
   static Box of(const PrimRef& r) { return {_mm_load_ps(r.lo), _mm_load_ps(r.hi)}; }
   void extend(const Box& b) {
     lo = _mm_min_ps(lo, b.lo);

@@ -1,6 +1,7 @@
 #include "bvh/primitives.hpp"
 
 #include <tbb/blocked_range.h>
+#include <smmintrin.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -11,6 +12,17 @@
 #endif
 
 namespace quadvis::bvh {
+namespace {
+
+/// A point in an SSE register (lane 3 zero), loaded without reading past the Vec3f: movq
+/// through _mm_loadl_epi64, whose operand may have any alignment (Vec3f is 4-byte aligned;
+/// _mm_load_sd dereferences a double*, which UBSan reports as misaligned).
+__m128 load_point(const Vec3f& p) {
+  const __m128 xy = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(&p.x)));
+  return _mm_insert_ps(xy, _mm_load_ss(&p.z), 0x20);
+}
+
+}  // namespace
 
 void advise_huge_pages(void* data, std::size_t bytes) {
 #ifdef __linux__
