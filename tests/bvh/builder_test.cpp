@@ -1,6 +1,8 @@
 // The binned-SAH builder: tree validity on ordinary and degenerate inputs, the exact sweep of
 // small ranges against brute force, SAH against the previous builder (kept here as a
-// reference), determinism across thread counts, the depth cap; the collapse's parallel packing.
+// reference), determinism across thread counts, the depth cap; the collapse's parallel packing;
+// the memory the build's arrays come from (big_array.hpp).
+#include "bvh/big_array.hpp"
 #include "bvh/build_binned_sah.hpp"
 #include "bvh/collapse_to_wide.hpp"
 #include "bvh/primitives.hpp"
@@ -17,9 +19,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <numeric>
 #include <random>
+#include <sstream>
 #include <string>
 
 namespace quadvis {
@@ -36,7 +40,7 @@ namespace reference {
 struct Ctx {
   std::span<const Aabb> boxes;
   std::span<const Vec3f> centroids;
-  std::vector<std::uint32_t>& prims;
+  bvh::BigVector<std::uint32_t>& prims;
   unsigned max_leaf, bins, packing;
   double tests(std::uint32_t n) const { return double((n + packing - 1) / packing); }
 };
@@ -57,7 +61,7 @@ unsigned bin_of(float c, float lo, float scale, unsigned bins) {
   return unsigned(f);
 }
 
-void build(const Ctx& c, std::uint32_t b, std::uint32_t e, int depth, std::vector<BinaryNode>& out) {
+void build(const Ctx& c, std::uint32_t b, std::uint32_t e, int depth, bvh::BigVector<BinaryNode>& out) {
   const std::size_t self = out.size();
   const Aabb box = bounds_of(c, b, e, false);
   out.push_back({box, b, e - b});
@@ -137,7 +141,7 @@ BinaryBvh build_binned_sah(const bvh::Primitives& p, unsigned max_leaf, unsigned
 
 bvh::Primitives primitives_of(std::vector<Aabb> boxes) {
   bvh::Primitives p;
-  p.boxes = std::move(boxes);
+  p.boxes.assign(boxes.begin(), boxes.end());
   for (std::uint32_t i = 0; i < p.boxes.size(); ++i) {
     p.centroids.push_back(p.boxes[i].center());
     p.triangle.push_back(i);
@@ -451,6 +455,131 @@ TEST(BinnedSah, DepthStaysWithinTheCapOnAGeometricSeries) {
     const std::size_t depth = expect_valid_tree(b, p, leaf);
     EXPECT_GT(depth, std::size_t(bvh::kMaxBinaryDepth - 33));  // the SAH went deep: the cap was needed
     EXPECT_LE(depth, std::size_t(bvh::kMaxBinaryDepth));
+  }
+}
+
+TEST(BinnedSah, TreeOverHugePageArraysIsValidAndTheSameOnOneAndTwoThreads) {
+  // 200,000 primitives: the records (9.6 MB) are above kHugeArrayMin, so they and the subtrees'
+  // arena chunks are mappings of their own, and the subtrees need several chunks (about 3.2 MB
+  // of nodes in chunks of at most 8 MiB with leaves of 1: a chunk that fills starts the next).
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> pos(0.0f, 100.0f), size(0.01f, 1.0f);
+  std::vector<Aabb> boxes;
+  for (int i = 0; i < 200'000; ++i) {
+    const Vec3f lo{pos(rng), pos(rng), pos(rng)};
+    boxes.push_back({lo, lo + Vec3f{size(rng), size(rng), size(rng)}});
+  }
+  const bvh::Primitives p = primitives_of(boxes);
+  for (unsigned leaf : {1u, 4u}) {
+    BinaryBvh one, two;
+    {
+      tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+      one = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, leaf);
+    }
+    {
+      tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+      two = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, leaf);
+    }
+    expect_valid_tree(one, p, leaf);
+    ASSERT_EQ(one.nodes.size(), two.nodes.size());
+    EXPECT_EQ(std::memcmp(one.nodes.data(), two.nodes.data(), one.nodes.size() * sizeof(BinaryNode)), 0);
+    EXPECT_EQ(one.prim_index, two.prim_index);
+  }
+}
+
+/// Fills [p, p + bytes) with a pattern of `seed` and checks it is still there.
+void fill(unsigned char* p, std::size_t bytes, unsigned seed) {
+  for (std::size_t i = 0; i < bytes; ++i) p[i] = static_cast<unsigned char>(seed * 31 + i);
+}
+bool intact(const unsigned char* p, std::size_t bytes, unsigned seed) {
+  for (std::size_t i = 0; i < bytes; ++i)
+    if (p[i] != static_cast<unsigned char>(seed * 31 + i)) return false;
+  return true;
+}
+
+TEST(BigArray, SmallAndLargeArraysAreAlignedWritableAndKeepTheirContents) {
+  const std::size_t mib = std::size_t(1) << 20;
+  const std::vector<std::size_t> sizes{0, 1, 100, 4096, 8 * mib - 1, 8 * mib, 8 * mib + 1, 21 * mib + 123};
+  std::vector<unsigned char*> arrays;
+  for (unsigned i = 0; i < sizes.size(); ++i) {
+    auto* a = static_cast<unsigned char*>(bvh::allocate_big(sizes[i], 64));
+    ASSERT_NE(a, nullptr);
+    const std::uintptr_t align = sizes[i] >= bvh::kHugeArrayMin ? bvh::kHugePage : 64;
+    EXPECT_EQ(reinterpret_cast<std::uintptr_t>(a) % align, 0u) << sizes[i] << " bytes";
+    fill(a, sizes[i], i);
+    arrays.push_back(a);
+  }
+  for (unsigned i = 0; i < sizes.size(); ++i) {
+    EXPECT_TRUE(intact(arrays[i], sizes[i], i)) << sizes[i] << " bytes";
+    bvh::free_big(arrays[i], sizes[i]);
+  }
+  bvh::BigVector<double> v(3 * mib);  // 24 MiB, through BigAllocator
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(v.data()) % bvh::kHugePage, 0u);
+  v.back() = 1.5;
+  v.resize(5 * mib, 2.5);  // grows: a new mapping, the old one unmapped
+  EXPECT_EQ(v[3 * mib - 1], 1.5);
+  EXPECT_EQ(v.back(), 2.5);
+}
+
+TEST(BigArray, LargeArraysAreAdvisedAsTransparentHugePages) {
+  // Linux: the kernel lists a mapping advised MADV_HUGEPAGE as "THPeligible: 1" in smaps when
+  // THP is "madvise" or "always" (under "never" nothing is, and there is nothing to check).
+  std::ifstream mode("/sys/kernel/mm/transparent_hugepage/enabled");
+  std::string modes;
+  if (!mode || !std::getline(mode, modes) || modes.find("[never]") != std::string::npos)
+    GTEST_SKIP() << "transparent huge pages are off here";
+  const std::size_t bytes = bvh::kHugeArrayMin + 12345;
+  void* a = bvh::allocate_big(bytes, 64);
+  const auto at = reinterpret_cast<std::uintptr_t>(a);
+  std::ifstream smaps("/proc/self/smaps");
+  ASSERT_TRUE(smaps) << "no /proc/self/smaps";
+  std::string line;
+  bool inside = false, found = false;
+  while (std::getline(smaps, line)) {
+    std::uintptr_t lo = 0, hi = 0;
+    char dash = 0;
+    std::istringstream head(line);
+    if (head >> std::hex >> lo >> dash >> hi && dash == '-') {
+      inside = lo <= at && at < hi;
+      if (inside) {
+        EXPECT_GE(hi - at, bytes);
+      }
+    } else if (inside && line.rfind("THPeligible:", 0) == 0) {
+      found = true;
+      EXPECT_NE(line.find('1'), std::string::npos) << line;
+    }
+  }
+  bvh::free_big(a, bytes);
+  EXPECT_TRUE(found) << "no THPeligible line for the mapping";
+}
+
+TEST(BigArena, CarvesAlignedPiecesThatNeverOverlapAcrossChunks) {
+  bvh::BigArena arena(1000);  // small chunks: most requests below start a new one
+  std::mt19937 rng(5);
+  struct Piece {
+    unsigned char* p;
+    std::size_t bytes;
+  };
+  std::vector<Piece> pieces;
+  for (unsigned i = 0; i < 400; ++i) {
+    const std::size_t bytes = i % 50 == 0 ? 5000 : 1 + rng() % 300;  // some larger than a chunk
+    const std::size_t align = std::size_t(1) << (rng() % 7);        // 1..64
+    auto* p = static_cast<unsigned char*>(arena.allocate(bytes, align));
+    EXPECT_EQ(reinterpret_cast<std::uintptr_t>(p) % align, 0u);
+    fill(p, bytes, i);
+    pieces.push_back({p, bytes});
+  }
+  for (unsigned i = 0; i < pieces.size(); ++i) EXPECT_TRUE(intact(pieces[i].p, pieces[i].bytes, i)) << "piece " << i;
+  // As the builder uses it: vectors that grow past what they reserved.
+  std::pmr::vector<BinaryNode> a(&arena), b(&arena);
+  a.reserve(3);
+  for (std::uint32_t i = 0; i < 100; ++i) {
+    a.push_back({{}, i, 1});
+    b.push_back({{}, 1000 + i, 1});
+  }
+  for (std::uint32_t i = 0; i < 100; ++i) {
+    EXPECT_EQ(a[i].index, i);
+    EXPECT_EQ(b[i].index, 1000 + i);
   }
 }
 

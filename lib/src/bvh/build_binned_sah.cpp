@@ -63,28 +63,18 @@ inline __m128 centroid_of(const PrimRef& r) { return _mm_blend_ps(_mm_load_ps(r.
 /// The centroid as is (lane 3: the index's bits), for min and max only, whose lane 3 is never read.
 inline __m128 centroid_raw(const PrimRef& r) { return _mm_load_ps(r.c); }
 
-/// The records' storage. From 8 MiB on it is 2 MiB-aligned and advised as transparent huge
-/// pages, so that first touching it costs one page fault per 2 MiB instead of per 4 KiB
-/// (advise_huge_pages); smaller arrays (every small mesh, every test) get plain 64-byte-aligned
-/// memory, not a 2 MiB page each.
+/// The records' storage (allocate_big: huge pages from 8 MiB on), left uninitialized: it is
+/// first touched where it is filled, in parallel.
 struct RefArray {
   PrimRef* data = nullptr;
-  explicit RefArray(std::size_t n) {
-    constexpr std::size_t kHuge = std::size_t(2) << 20;
-    const std::size_t wanted = n * sizeof(PrimRef);
-    const bool huge = wanted >= 4 * kHuge;
-    const std::size_t align = huge ? kHuge : 64;
-    const std::size_t bytes = (wanted + align - 1) / align * align;  // aligned_alloc wants a multiple
-    void* p = std::aligned_alloc(align, bytes);
-    if (!p) throw std::bad_alloc();
-    if (huge) advise_huge_pages(p, bytes);
-    data = static_cast<PrimRef*>(p);
-  }
+  std::size_t bytes = 0;
+  explicit RefArray(std::size_t n)
+      : data(static_cast<PrimRef*>(allocate_big(n * sizeof(PrimRef), 64))), bytes(n * sizeof(PrimRef)) {}
   RefArray(const RefArray&) = delete;
   RefArray& operator=(const RefArray&) = delete;
   ~RefArray() { release(); }
   void release() {
-    std::free(data);
+    free_big(data, bytes);
     data = nullptr;
   }
   PrimRef& operator[](std::size_t i) const { return data[i]; }
@@ -94,7 +84,8 @@ struct BuildNode {
   Aabb bounds;
   std::uint32_t begin = 0, end = 0;
   std::unique_ptr<BuildNode> left, right;
-  std::vector<BinaryNode> subtree;  ///< when built serially: the whole subtree, this node first
+  /// When built serially: the whole subtree, this node first (memory from Context::arena).
+  std::pmr::vector<BinaryNode> subtree;
 };
 
 /// A box in two SSE registers (lane 3 unused), for the builder's inner loops: one min and one
@@ -169,6 +160,7 @@ struct Context {
   int packing_shift;  // log2(packing) when a power of two, else -1
   /// tests(n) for the small n of every sweep below the top of the tree, looked up.
   std::array<double, kFineBinning + 1> small_tests;
+  BigArena* arena;  ///< the serially built subtrees' nodes
   /// Triangle tests a leaf of n primitives costs: one per packed group of `packing`.
   double tests(std::uint32_t n) const { return n <= kFineBinning ? small_tests[n] : groups(n); }
   double groups(std::uint32_t n) const {
@@ -458,7 +450,7 @@ bool split_range(const Context& ctx, std::uint32_t begin, std::uint32_t end, int
 /// Builds a subtree on this thread straight into `out`, depth-first, with indices relative to
 /// the start of `out`: no node allocation of its own.
 void build_serial(const Context& ctx, std::uint32_t begin, std::uint32_t end, int depth, const RangeBounds& range,
-                  std::vector<BinaryNode>& out) {
+                  std::pmr::vector<BinaryNode>& out) {
   const std::size_t self = out.size();
   out.push_back({range.boxes, begin, end - begin});
   std::uint32_t mid = begin;
@@ -474,7 +466,7 @@ void build_serial(const Context& ctx, std::uint32_t begin, std::uint32_t end, in
 /// kParallelSubtree are built by build_serial into their node's `subtree`.
 std::unique_ptr<BuildNode> build_range(const Context& ctx, std::uint32_t begin, std::uint32_t end,
                                        int depth, const RangeBounds& range) {
-  auto node = std::make_unique<BuildNode>();
+  auto node = std::make_unique<BuildNode>(BuildNode{{}, 0, 0, {}, {}, std::pmr::vector<BinaryNode>(ctx.arena)});
   node->begin = begin;
   node->end = end;
   node->bounds = range.boxes;
@@ -493,7 +485,7 @@ std::unique_ptr<BuildNode> build_range(const Context& ctx, std::uint32_t begin, 
 
 /// Depth-first order of the whole tree: each node's subtree, whichever thread built it, lands
 /// where a sequential build would have put it.
-void flatten(const BuildNode& b, std::vector<BinaryNode>& out) {
+void flatten(const BuildNode& b, BigVector<BinaryNode>& out) {
   if (!b.subtree.empty()) {
     const std::uint32_t offset = std::uint32_t(out.size());
     for (BinaryNode n : b.subtree) {
@@ -544,7 +536,13 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
     }
   });
   const int shift = std::has_single_bit(leaf_packing) ? std::countr_zero(leaf_packing) : -1;
-  Context ctx{{refs.data, n}, options.max_leaf_size, options.bins, leaf_packing, shift, {}};
+  // Chunks of about what the subtrees reserve in all (build_range: 2 (end - begin) / k + 1
+  // nodes each), at most kHugeArrayMin: a small mesh's build takes one small chunk, not a
+  // huge page. (An estimate: a subtree that does not fit starts another chunk.)
+  const std::size_t per_leaf = std::max(1u, std::min(options.max_leaf_size, leaf_packing));
+  const std::size_t reserved = 2 * n / per_leaf + 2 * (n / kParallelSubtree) + 1;
+  BigArena arena(std::min(kHugeArrayMin, reserved * sizeof(BinaryNode)));
+  Context ctx{{refs.data, n}, options.max_leaf_size, options.bins, leaf_packing, shift, {}, &arena};
   for (std::uint32_t k = 0; k <= kFineBinning; ++k) ctx.small_tests[k] = ctx.groups(k);
   const auto root = build_range(ctx, 0, std::uint32_t(n), 0, range_bounds(ctx, 0, std::uint32_t(n)));
   // Leaf order → input primitive, from the records' final order; the records go before the

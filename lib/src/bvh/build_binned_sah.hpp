@@ -7,6 +7,8 @@
 // decision depends only on the input, and node indices are assigned in depth-first order after
 // the build, so any thread count gives the same tree.
 
+#include "bvh/big_array.hpp"
+
 #include <quadvis/bvh.hpp>
 #include <quadvis/vec3.hpp>
 
@@ -27,8 +29,8 @@ struct BinaryNode {
 static_assert(sizeof(BinaryNode) == 32);
 
 struct BinaryBvh {
-  std::vector<BinaryNode> nodes;           ///< depth-first order; nodes[0] is the root
-  std::vector<std::uint32_t> prim_index;   ///< leaf order → input primitive
+  BigVector<BinaryNode> nodes;             ///< depth-first order; nodes[0] is the root
+  BigVector<std::uint32_t> prim_index;   ///< leaf order → input primitive
 };
 
 /// Builds over primitives i with boxes[i], centroids[i]. Leaves hold at most

@@ -20,8 +20,8 @@ static_assert(sizeof(Tri1) == 40);
 }  // namespace
 
 struct Bvh2::Impl {
-  std::vector<bvh::BinaryNode> nodes;
-  std::vector<Tri1> tris;
+  bvh::BigVector<bvh::BinaryNode> nodes;
+  bvh::BigVector<Tri1> tris;
   const Mesh* mesh = nullptr;
   BvhStats stats;
 

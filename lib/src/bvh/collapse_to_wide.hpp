@@ -12,8 +12,8 @@
 namespace quadvis::bvh {
 
 struct WideBvh4 {
-  std::vector<WideNode4> nodes;  ///< depth-first order, nodes[0] the root; empty for an empty tree
-  std::vector<Tri4> blocks;
+  BigVector<WideNode4> nodes;  ///< depth-first order, nodes[0] the root; empty for an empty tree
+  BigVector<Tri4> blocks;
 };
 
 /// Each wide node takes a binary node's two children and then, while it has fewer than four,

@@ -7,10 +7,6 @@
 #include <algorithm>
 #include <cstdint>
 
-#ifdef __linux__
-#include <sys/mman.h>
-#endif
-
 namespace quadvis::bvh {
 namespace {
 
@@ -24,18 +20,6 @@ __m128 load_point(const Vec3f& p) {
 
 }  // namespace
 
-void advise_huge_pages(void* data, std::size_t bytes) {
-#ifdef __linux__
-  constexpr std::uintptr_t kHuge = std::uintptr_t(2) << 20;
-  const std::uintptr_t begin = (reinterpret_cast<std::uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
-  const std::uintptr_t end = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(kHuge - 1);
-  if (data && end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-#else
-  (void)data;
-  (void)bytes;
-#endif
-}
-
 Primitives gather_primitives(const Mesh& mesh) {
   Primitives p;
   // The area test in parallel, the (cheap, ordered) compaction serially.
@@ -45,15 +29,8 @@ Primitives gather_primitives(const Mesh& mesh) {
     for (std::size_t t = r.begin(); t < r.end(); ++t) keep[t] = !is_degenerate(mesh, t);
   });
   p.triangle.reserve(n);
-  advise_huge_pages(p.triangle.data(), n * sizeof(std::uint32_t));
   for (std::uint32_t t = 0; t < n; ++t)
     if (keep[t]) p.triangle.push_back(t);
-  // Reserved (not yet touched), advised, then resized: the resize's first touch faults in
-  // huge pages where the kernel grants them.
-  p.boxes.reserve(p.triangle.size());
-  advise_huge_pages(p.boxes.data(), p.triangle.size() * sizeof(Aabb));
-  p.centroids.reserve(p.triangle.size());
-  advise_huge_pages(p.centroids.data(), p.triangle.size() * sizeof(Vec3f));
   p.boxes.resize(p.triangle.size());
   p.centroids.resize(p.triangle.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, p.triangle.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {

@@ -10,15 +10,10 @@
 namespace quadvis::bvh {
 
 struct Primitives {
-  std::vector<Aabb> boxes;
-  std::vector<Vec3f> centroids;
-  std::vector<std::uint32_t> triangle;  ///< primitive → mesh triangle
+  BigVector<Aabb> boxes;
+  BigVector<Vec3f> centroids;
+  BigVector<std::uint32_t> triangle;  ///< primitive → mesh triangle
 };
-
-/// Advises the whole 2 MiB pages inside [data, data + bytes) as transparent huge pages (Linux,
-/// where THP is "madvise"; a no-op elsewhere): large arrays first touched in huge pages fault
-/// once per 2 MiB instead of once per 4 KiB, which on a virtual machine costs several µs each.
-void advise_huge_pages(void* data, std::size_t bytes);
 
 /// Every triangle of nonzero area (zero-area triangles are never hit, so never stored).
 Primitives gather_primitives(const Mesh& mesh);

@@ -1,0 +1,127 @@
+#pragma once
+// Memory for the build's large arrays. On this kind of machine (a virtual machine, Linux with
+// transparent huge pages set to "madvise") first touching memory costs a page fault per 4 KiB
+// page, several µs each: filling the 190 MB of a 3.3M-triangle tree's nodes and blocks took
+// 47,000 faults, 0.6 s of a 1.7 s build. An array of 8 MiB or more is therefore allocated
+// 2 MiB-aligned and advised as huge pages before anything touches it, so it faults once per
+// 2 MiB; smaller arrays (every small mesh, every test) come from plain aligned memory and never
+// cost a whole 2 MiB page.
+
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <memory_resource>
+#include <mutex>
+#include <new>
+#include <vector>
+
+#ifdef __linux__
+#include <sys/mman.h>
+#endif
+
+namespace quadvis::bvh {
+
+inline constexpr std::size_t kHugePage = std::size_t(2) << 20;
+/// From this size on an array gets huge pages.
+inline constexpr std::size_t kHugeArrayMin = 4 * kHugePage;
+
+/// `bytes` of memory aligned to at least `align` (a power of two, at most 4 KiB). From
+/// kHugeArrayMin on (on Linux) a mapping of its own, 2 MiB-aligned and advised as huge pages,
+/// returned to the system when freed (through malloc a freed array can stay resident in its
+/// heap). Release with free_big(p, bytes), the same bytes. Throws std::bad_alloc.
+inline void* allocate_big(std::size_t bytes, std::size_t align) {
+#ifdef __linux__
+  if (bytes >= kHugeArrayMin) {
+    const std::size_t rounded = (bytes + kHugePage - 1) / kHugePage * kHugePage;
+    void* m = mmap(nullptr, rounded + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (m == MAP_FAILED) throw std::bad_alloc();
+    // Keep the 2 MiB-aligned `rounded` bytes inside the mapping, unmap the rest.
+    const auto start = reinterpret_cast<std::uintptr_t>(m);
+    const std::uintptr_t aligned = (start + kHugePage - 1) & ~std::uintptr_t(kHugePage - 1);
+    if (aligned > start) munmap(m, aligned - start);
+    if (const std::size_t tail = start + kHugePage - aligned; tail > 0)  // mapping's end minus kept end
+      munmap(reinterpret_cast<void*>(aligned + rounded), tail);
+    void* p = reinterpret_cast<void*>(aligned);
+    madvise(p, rounded, MADV_HUGEPAGE);  // a hint: if refused, the pages are 4 KiB ones
+    return p;
+  }
+#endif
+  if (align < sizeof(void*)) align = sizeof(void*);
+  const std::size_t rounded = (bytes + align - 1) / align * align;  // aligned_alloc wants a multiple
+  void* p = std::aligned_alloc(align, rounded == 0 ? align : rounded);
+  if (!p) throw std::bad_alloc();
+  return p;
+}
+
+inline void free_big(void* p, std::size_t bytes) noexcept {
+  if (!p) return;
+#ifdef __linux__
+  if (bytes >= kHugeArrayMin) {
+    munmap(p, (bytes + kHugePage - 1) / kHugePage * kHugePage);
+    return;
+  }
+#endif
+  (void)bytes;
+  std::free(p);
+}
+
+/// A std::allocator that takes its memory from allocate_big, aligned for T.
+template <class T>
+struct BigAllocator {
+  using value_type = T;
+  BigAllocator() = default;
+  template <class U>
+  BigAllocator(const BigAllocator<U>&) noexcept {}
+  T* allocate(std::size_t n) {
+    if (n > std::size_t(-1) / sizeof(T)) throw std::bad_array_new_length();
+    return static_cast<T*>(allocate_big(n * sizeof(T), alignof(T)));
+  }
+  void deallocate(T* p, std::size_t n) noexcept { free_big(p, n * sizeof(T)); }
+  template <class U>
+  bool operator==(const BigAllocator<U>&) const noexcept { return true; }
+};
+
+/// The vector of the build's large arrays (primitives, binary nodes, wide nodes and blocks).
+template <class T>
+using BigVector = std::vector<T, BigAllocator<T>>;
+
+/// Many small arrays that live as long as one build (the binary subtrees built on each thread),
+/// carved one after another out of big chunks (allocate_big, so huge pages) instead of each from
+/// the heap, whose fresh memory faults per 4 KiB page. Nothing is returned before the arena
+/// goes. Thread-safe: a lock around the carving, taken once per array.
+class BigArena final : public std::pmr::memory_resource {
+public:
+  explicit BigArena(std::size_t chunk_bytes = kHugeArrayMin) : chunk_bytes_(chunk_bytes) {}
+  BigArena(const BigArena&) = delete;
+  BigArena& operator=(const BigArena&) = delete;
+  ~BigArena() override {
+    for (const Chunk& c : chunks_) free_big(c.data, c.bytes);
+  }
+
+private:
+  struct Chunk {
+    unsigned char* data;
+    std::size_t bytes;
+  };
+  void* do_allocate(std::size_t bytes, std::size_t align) override {
+    const std::lock_guard lock(mutex_);
+    std::size_t start = (used_ + align - 1) / align * align;
+    if (chunks_.empty() || start + bytes > size_) {
+      size_ = bytes > chunk_bytes_ ? bytes : chunk_bytes_;
+      chunks_.reserve(chunks_.size() + 1);  // so that push_back cannot throw after the allocation
+      chunks_.push_back({static_cast<unsigned char*>(allocate_big(size_, 64)), size_});
+      start = 0;
+    }
+    used_ = start + bytes;
+    return chunks_.back().data + start;
+  }
+  void do_deallocate(void*, std::size_t, std::size_t) override {}
+  bool do_is_equal(const std::pmr::memory_resource& other) const noexcept override { return this == &other; }
+
+  std::mutex mutex_;
+  std::size_t chunk_bytes_;
+  std::vector<Chunk> chunks_;
+  std::size_t size_ = 0, used_ = 0;  ///< of the newest chunk
+};
+
+}  // namespace quadvis::bvh
