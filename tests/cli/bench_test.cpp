@@ -11,6 +11,38 @@
 namespace quadvis {
 namespace {
 
+// The mesh record's "qbvh_traversal": the counting pass over the timed AO rays (any hit and
+// closest hit) and LOS segments, its hits those of the timed runs, its means its totals per ray.
+void expect_traversal_counts(const nlohmann::json& m) {
+  ASSERT_TRUE(m.contains("qbvh_traversal")) << m.dump(1);
+  const auto& t = m["qbvh_traversal"];
+  const nlohmann::json* qbvh = nullptr;
+  for (const auto& b : m["backends"])
+    if (b["name"].get<std::string>().rfind("qbvh-", 0) == 0 && !qbvh) qbvh = &b;
+  ASSERT_NE(qbvh, nullptr);
+  EXPECT_EQ(t["kernel"], "sse41");
+  EXPECT_EQ(t["disagreements"], 0);
+  EXPECT_GT(t["mean_leaf_depth"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(t["ao_occluded_fraction"].get<double>(),
+                   (*qbvh)["ao_occluded_hits"].get<double>() / m["ao_rays"].get<double>());
+  const std::pair<const char*, const char*> workloads[] = {
+      {"ao_any_hit", "ao_occluded_hits"}, {"ao_closest", "ao_closest_hits"}, {"los", "los_hits"}};
+  for (const auto& [key, hits] : workloads) {
+    ASSERT_TRUE(t.contains(key)) << key;
+    const auto& w = t[key];
+    EXPECT_EQ(w["rays"], m[std::string(key) == "los" ? "los_rays" : "ao_rays"]) << key;
+    EXPECT_EQ(w["hits"], (*qbvh)[hits]) << key;
+    const double rays = w["rays"].get<double>();
+    for (const char* c : {"nodes", "blocks", "candidates"}) {
+      ASSERT_TRUE(w.contains(c)) << key << " " << c;
+      EXPECT_GT(w[c].get<double>(), 0.0) << key << " " << c;
+      EXPECT_DOUBLE_EQ(w[std::string(c) + "_per_ray"].get<double>(), w[c].get<double>() / rays) << key << " " << c;
+    }
+    EXPECT_GE(w["nodes_per_ray"].get<double>(), 1.0) << key;  // every ray tests the root
+    EXPECT_DOUBLE_EQ(w["hit_fraction"].get<double>(), w["hits"].get<double>() / rays) << key;
+  }
+}
+
 TEST(CliBench, BackendsTraceIdenticalRaysAndAgreeRayByRay) {
   test::TempDir dir;
   const auto json = dir / "bench.json";
@@ -36,6 +68,30 @@ TEST(CliBench, BackendsTraceIdenticalRaysAndAgreeRayByRay) {
       EXPECT_EQ(b["ao_occluded_hits"], ref["ao_occluded_hits"]) << b["name"];
     }
   }
+  expect_traversal_counts(m);
+  EXPECT_NE(r.out.find("qbvh work per ray"), std::string::npos) << r.out;
+}
+
+// --quiet prints nothing and still writes the quad-BVH's work per ray into the JSON; without the
+// quad-BVH among the backends there is none.
+TEST(CliBench, QuietStillWritesTheTraversalCounts) {
+  test::TempDir dir;
+  const auto json = dir / "bench.json";
+  const auto r = test::run_quadvis({"bench", test::data_file("city_block.off").string(), "--samples", "8",
+                                    "--max-rays", "5000", "--repeat", "1", "--backends", "bvh2,qbvh", "--quiet",
+                                    "--json", json.string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.out, "");
+  std::ifstream in(json);
+  expect_traversal_counts(nlohmann::json::parse(in)["meshes"][0]);
+
+  const auto json2 = dir / "bvh2.json";
+  const auto r2 = test::run_quadvis({"bench", test::data_file("city_block.off").string(), "--samples", "8",
+                                     "--max-rays", "5000", "--repeat", "1", "--backends", "bvh2", "--quiet",
+                                     "--json", json2.string()});
+  ASSERT_EQ(r2.status, 0) << r2.err;
+  std::ifstream in2(json2);
+  EXPECT_FALSE(nlohmann::json::parse(in2)["meshes"][0].contains("qbvh_traversal"));
 }
 
 // Every row the quad-BVH and (when built with it) Embree contribute, the packet rows among

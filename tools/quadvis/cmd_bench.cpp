@@ -287,6 +287,62 @@ std::size_t end_to_end(const std::string& path, const Mesh& mesh, double load_se
   return differing;
 }
 
+/// The quad-BVH's work per ray on the timed rays, from its counting kernels (Qbvh::count_occluded
+/// / count_intersect: the SSE4.1 single-ray loop compiled with counters; untimed, one thread): AO
+/// any hit, AO closest hit and LOS, with the tree's mean leaf depth, into the mesh's JSON record
+/// ("qbvh_traversal") and, unless quiet, a small table. Their answers must be the reference's
+/// (`ref_*`, the first backend's, as for every row); returns the rays that differ.
+std::size_t traversal_counts(const std::string& path, const Qbvh& q, std::span<const Ray> ao, std::span<const Ray> los,
+                             std::span<const std::uint8_t> ref_ao_occ, std::span<const Hit> ref_ao_hit,
+                             std::span<const std::uint8_t> ref_los_occ, bool quiet, nlohmann::json& mesh_json) {
+  std::vector<std::uint8_t> occ(ao.size()), los_occ(los.size());
+  std::vector<Hit> hits(ao.size());
+  const TraversalCounts any = q.count_occluded(ao, occ);
+  const TraversalCounts closest = q.count_intersect(ao, hits);
+  const TraversalCounts seg = q.count_occluded(los, los_occ);
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < ao.size(); ++i) {
+    differ += i < ref_ao_occ.size() && occ[i] != ref_ao_occ[i];
+    differ += i < ref_ao_hit.size() && hits[i].hit() != ref_ao_hit[i].hit();
+  }
+  for (std::size_t i = 0; i < los.size() && i < ref_los_occ.size(); ++i) differ += los_occ[i] != ref_los_occ[i];
+  if (differ)
+    fmt::print(stderr, "quadvis: error: {}: the quad-BVH's counting kernels disagree with the reference on {} rays\n",
+               path, differ);
+  const auto record = [](const TraversalCounts& c) {
+    return nlohmann::json{{"rays", c.rays},
+                          {"hits", c.hits},
+                          {"hit_fraction", c.hit_fraction()},
+                          {"nodes", c.nodes},
+                          {"blocks", c.blocks},
+                          {"candidates", c.candidates},
+                          {"nodes_per_ray", c.nodes_per_ray()},
+                          {"blocks_per_ray", c.blocks_per_ray()},
+                          {"candidates_per_ray", c.candidates_per_ray()}};
+  };
+  mesh_json["qbvh_traversal"] = {{"kernel", "sse41"},
+                                 {"mean_leaf_depth", q.stats().mean_leaf_depth},
+                                 {"ao_occluded_fraction", any.hit_fraction()},
+                                 {"ao_any_hit", record(any)},
+                                 {"ao_closest", record(closest)},
+                                 {"los", record(seg)},
+                                 {"disagreements", differ}};
+  if (!quiet) {
+    fmt::print("  qbvh work per ray (SSE4.1 loop with counters, untimed): AO occluded {:.3f}, mean leaf depth {:.2f}\n",
+               any.hit_fraction(), q.stats().mean_leaf_depth);
+    fmt::print("  {:<20}{:>9}{:>9}{:>9}\n", "workload", "nodes", "blocks", "cand.");
+    const auto line = [](const char* name, const TraversalCounts& c) {
+      fmt::print("  {:<20}{:>9.2f}{:>9.2f}{:>9.3f}\n", name, c.nodes_per_ray(), c.blocks_per_ray(), c.candidates_per_ray());
+    };
+    line("AO any hit", any);
+    line("AO closest hit", closest);
+    line("LOS", seg);
+    fmt::print("  (nodes = 4-wide slab tests, blocks = 4-wide triangle tests, cand. = lanes past the float sign test "
+               "and the skip rule, computed in double)\n");
+  }
+  return differ;
+}
+
 /// What the backends of --backends keep at once over one mesh, and the workloads' rays, for the
 /// memory check before the mesh is read (memory.hpp).
 JobTrees bench_trees(const BenchOptions& opt) {
@@ -439,6 +495,12 @@ int run_bench(const BenchOptions& opt) {
                  "mesh's arrays, {:.1f} B/tri here, which every tracer needs beside it)\n",
                  double(mesh_bytes(mesh)) / double(std::max<std::size_t>(1, mesh.triangle_count())));
     }
+    // The quad-BVH's work per ray, on the rays just timed (every qbvh row built the same tree).
+    for (const Backend& b : backends)
+      if (const auto q = std::dynamic_pointer_cast<const Qbvh>(b.tracer)) {
+        if (traversal_counts(path, *q, ao, los, ref_ao_occ, ref_ao_hit, ref_los_occ, opt.quiet, mesh_json)) status = 1;
+        break;
+      }
     backends.clear();  // before the end-to-end jobs build their own
     if (opt.end_to_end && end_to_end(path, mesh, load_seconds, opt.samples, opt.quiet, mesh_json)) status = 1;
     record["meshes"].push_back(mesh_json);

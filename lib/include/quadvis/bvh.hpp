@@ -6,6 +6,7 @@
 #include <quadvis/tracer.hpp>
 
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -53,6 +54,26 @@ struct BvhStats {
   }
 };
 
+/// The work of the quad-BVH's single-ray loop over a batch of rays (Qbvh::count_occluded,
+/// count_intersect): totals over `rays`, and the per-ray means. A diagnostic, what README's
+/// "Where the time goes" reports: the loop is the timed kernels' own, compiled a second time
+/// with counters, so the answers, traversal order and tree are theirs.
+struct TraversalCounts {
+  std::size_t rays = 0;
+  std::size_t hits = 0;            ///< rays occluded (count_occluded) or hit (count_intersect)
+  std::uint64_t nodes = 0;         ///< inner nodes visited: 4-wide slab tests, the root's included
+  std::uint64_t blocks = 0;        ///< Tri4 blocks tested: 4-wide triangle tests
+  /// Triangle lanes past the float sign test and the skip rule: the lanes whose edge functions,
+  /// t (and for closest hit u, v) the test computes in double, a leaf's padding lanes (its
+  /// first triangle repeated) included. Any hit returns at a block's first hit, so for it these
+  /// are an upper bound of the lanes actually computed.
+  std::uint64_t candidates = 0;
+  double hit_fraction() const { return rays ? double(hits) / double(rays) : 0.0; }
+  double nodes_per_ray() const { return rays ? double(nodes) / double(rays) : 0.0; }
+  double blocks_per_ray() const { return rays ? double(blocks) / double(rays) : 0.0; }
+  double candidates_per_ray() const { return rays ? double(candidates) / double(rays) : 0.0; }
+};
+
 /// Binary BVH: 32-byte nodes, scalar traversal. The baseline the quad-BVH is measured against.
 /// The mesh must outlive the tracer (the skip rule reads its vertices).
 class Bvh2 final : public Tracer {
@@ -86,6 +107,11 @@ public:
   /// origin and skip rule are traced as packets of 8.
   void occluded_from_origin(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
   void intersect(std::span<const Ray> rays, std::span<Hit> out) const override;
+  /// Diagnostics, untimed: occluded() and intersect() through a counting copy of the SSE4.1
+  /// single-ray loop (whatever isa() is; every path gives the same answers), writing the same
+  /// answers to `out` and returning the work it did (TraversalCounts). Single-threaded.
+  TraversalCounts count_occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const;
+  TraversalCounts count_intersect(std::span<const Ray> rays, std::span<Hit> out) const;
   std::string name() const override;
   const BvhStats& stats() const;
   Isa isa() const;

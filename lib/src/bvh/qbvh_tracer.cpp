@@ -112,4 +112,26 @@ std::string Qbvh::name() const { return std::string("qbvh-") + isa_name(impl_->i
 const BvhStats& Qbvh::stats() const { return impl_->stats; }
 Isa Qbvh::isa() const { return impl_->isa; }
 
+// The counting kernels (kernels_sse41.cpp; traverse.hpp's loops with KernelCounts): answers in
+// `out`, the rays and their work added to `counts`.
+namespace bvh {
+void count_occluded_sse41(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n,
+                          TraversalCounts& counts);
+void count_intersect_sse41(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n, TraversalCounts& counts);
+}  // namespace bvh
+
+TraversalCounts Qbvh::count_occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const {
+  if (out.size() != rays.size()) throw std::invalid_argument("count_occluded: output size differs from ray count");
+  TraversalCounts counts;
+  bvh::count_occluded_sse41(impl_->view, rays.data(), out.data(), rays.size(), counts);
+  return counts;
+}
+
+TraversalCounts Qbvh::count_intersect(std::span<const Ray> rays, std::span<Hit> out) const {
+  if (out.size() != rays.size()) throw std::invalid_argument("count_intersect: output size differs from ray count");
+  TraversalCounts counts;
+  bvh::count_intersect_sse41(impl_->view, rays.data(), out.data(), rays.size(), counts);
+  return counts;
+}
+
 }  // namespace quadvis

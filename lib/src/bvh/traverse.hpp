@@ -3,6 +3,8 @@
 // instantiated by kernels_<isa>.cpp. Three parts, as in Embree: the 4-wide slab test of a
 // node's children (box_test), the 4-wide watertight test of a leaf block (triangle_test),
 // and the loop (trace) with an explicit stack; any-hit vs closest-hit is a compile-time flag.
+// A second compile-time policy, Counters, counts the loop's work (Qbvh::count_occluded): the
+// timed kernels use NoCounters, whose increments are discarded by `if constexpr`.
 
 #include "bvh/wide_node.hpp"
 #include "geometry/triangle_watertight.hpp"
@@ -21,6 +23,23 @@ namespace quadvis::bvh {
 // the slab test conservative: a box the exact ray touches is never culled by rounding.
 inline constexpr float kUnitRoundoff = 0x1p-24f;
 inline constexpr float kRobustFarScale = 1.0f + 2.0f * (3.0f * kUnitRoundoff / (1.0f - 3.0f * kUnitRoundoff));
+
+/// The Counters policy of trace_from and triangle_test_relative: NoCounters (the default, what
+/// every timed kernel instantiates) counts nothing, and the loops only touch a counter under
+/// `if constexpr (Counters::enabled)`, so the code they compile to is that of the loop without
+/// counters. KernelCounts (kernels_sse41.cpp's counting kernels only) adds up, over the rays
+/// traced: inner nodes visited (box_test calls, the root included), Tri4 blocks tested
+/// (triangle_test calls) and candidate lanes: lanes past the float sign test and the skip rule,
+/// the ones the double path takes (a leaf's padding lanes, Tri4, included). Closest hit computes
+/// every one; any hit stops at a block's first hit, so for it they bound the double work from
+/// above (on armadillo's AO rays 0.181 a ray against 0.172 computed).
+struct NoCounters {
+  static constexpr bool enabled = false;
+};
+struct KernelCounts {
+  static constexpr bool enabled = true;
+  std::uint64_t nodes = 0, blocks = 0, candidates = 0;
+};
 
 template <class Isa>
 struct TraversalRay {
@@ -159,12 +178,12 @@ inline unsigned skipped_lanes(const TraversalRay<Isa>& r, const Tri4& tri) {
 /// permuted axes (A_k = tri.a[k] - origin[k], …), so that a packet of rays sharing an origin
 /// subtracts once per block (traverse_packet.hpp); `skipped` () gives skipped_lanes, called
 /// only when some lane is still a candidate.
-template <class Isa, bool AnyHit, class Skipped>
+template <class Isa, bool AnyHit, class Skipped, class Counters = NoCounters>
 [[gnu::always_inline]] inline unsigned triangle_test_relative(
     const TraversalRay<Isa>& r, simd::VFloat4<Isa> Akx, simd::VFloat4<Isa> Aky, simd::VFloat4<Isa> Akz,
     simd::VFloat4<Isa> Bkx, simd::VFloat4<Isa> Bky, simd::VFloat4<Isa> Bkz, simd::VFloat4<Isa> Ckx,
     simd::VFloat4<Isa> Cky, simd::VFloat4<Isa> Ckz, const Skipped& skipped, float tfar, float* t_out, float* u_out,
-    float* v_out) {
+    float* v_out, Counters* counters = nullptr) {
   using VF = simd::VFloat4<Isa>;
   const geometry::WatertightRay& w = r.w;
   const VF sx = r.sx, sy = r.sy;
@@ -186,6 +205,7 @@ template <class Isa, bool AnyHit, class Skipped>
     candidates &= ~skipped();
     if (!candidates) return 0;
   }
+  if constexpr (Counters::enabled) counters->candidates += unsigned(std::popcount(candidates));
   const unsigned zero_edge = zero_edge_v.movemask();
   const VF sz = r.sz;
   const VF Az = sz * Akz, Bz = sz * Bkz, Cz = sz * Ckz;
@@ -217,9 +237,9 @@ template <class Isa, bool AnyHit, class Skipped>
   return hits;
 }
 
-template <class Isa, bool AnyHit>
+template <class Isa, bool AnyHit, class Counters = NoCounters>
 [[gnu::always_inline]] inline unsigned triangle_test(const TraversalRay<Isa>& r, const Tri4& tri, float tfar, float* t_out,
-                                                     float* u_out, float* v_out) {
+                                                     float* u_out, float* v_out, Counters* counters = nullptr) {
   using VF = simd::VFloat4<Isa>;
   const VF o_x = r.wo_x, o_y = r.wo_y, o_z = r.wo_z;
   // Rows tri.a[k], tri.b[k], tri.c[k] by byte offset (a, b, c are adjacent 48-byte arrays).
@@ -228,7 +248,7 @@ template <class Isa, bool AnyHit>
   return triangle_test_relative<Isa, AnyHit>(
       r, row(r.off_kx) - o_x, row(r.off_ky) - o_y, row(r.off_kz) - o_z, row(r.off_kx + 48) - o_x,
       row(r.off_ky + 48) - o_y, row(r.off_kz + 48) - o_z, row(r.off_kx + 96) - o_x, row(r.off_ky + 96) - o_y,
-      row(r.off_kz + 96) - o_z, [&r, &tri] { return skipped_lanes(r, tri); }, tfar, t_out, u_out, v_out);
+      row(r.off_kz + 96) - o_z, [&r, &tri] { return skipped_lanes(r, tri); }, tfar, t_out, u_out, v_out, counters);
 }
 
 /// Any hit (AnyHit = true: returns at the first hit) or closest hit (children visited near to
@@ -246,10 +266,11 @@ template <class Isa, bool AnyHit>
 ///
 /// trace_from is the loop from the subtree `start` (a node index, or kLeafBit | first block with
 /// `start_blocks` blocks) of a valid ray: the packets (traverse_packet.hpp) finish a ray left
-/// alone in a subtree with it.
-template <class Isa, bool AnyHit>
+/// alone in a subtree with it. `counters`: see NoCounters (null, and unused, without counters).
+template <class Isa, bool AnyHit, class Counters = NoCounters>
 [[gnu::always_inline]] inline bool trace_from(const QbvhView& bvh, const TraversalRay<Isa>& r, float tfar, Hit* best,
-                                              std::uint32_t start, std::uint32_t start_blocks) {
+                                              std::uint32_t start, std::uint32_t start_blocks,
+                                              Counters* counters = nullptr) {
   using VF = simd::VFloat4<Isa>;
   const VF tnear_v = r.tnear;
   VF tfar_v = VF::broadcast(tfar * kRobustFarScale);
@@ -271,6 +292,7 @@ template <class Isa, bool AnyHit>
   for (;;) {
     if (!(cur & kLeafBit)) {
       const WideNode4& node = bvh.nodes[cur];
+      if constexpr (Counters::enabled) ++counters->nodes;
       VF entry;
       unsigned mask = box_test(r, node, tnear_v, tfar_v, entry);
       if constexpr (AnyHit) {
@@ -332,12 +354,15 @@ template <class Isa, bool AnyHit>
       }
     } else if constexpr (AnyHit) {
       const Tri4* block = bvh.blocks + (cur & ~kLeafBit);
-      for (unsigned b = 0; b < cur_blocks; ++b)
-        if (triangle_test<Isa, true>(r, block[b], tfar, t, u, v)) return true;
+      for (unsigned b = 0; b < cur_blocks; ++b) {
+        if constexpr (Counters::enabled) ++counters->blocks;
+        if (triangle_test<Isa, true>(r, block[b], tfar, t, u, v, counters)) return true;
+      }
     } else {
       const Tri4* block = bvh.blocks + (cur & ~kLeafBit);
       for (unsigned b = 0; b < cur_blocks; ++b, ++block) {
-        unsigned hits = triangle_test<Isa, false>(r, *block, tfar, t, u, v);
+        if constexpr (Counters::enabled) ++counters->blocks;
+        unsigned hits = triangle_test<Isa, false>(r, *block, tfar, t, u, v, counters);
         for (; hits; hits &= hits - 1) {
           const int k = std::countr_zero(hits);
           const std::uint32_t id = block->id[k];
@@ -362,12 +387,20 @@ template <class Isa, bool AnyHit>
   }
 }
 
-template <class Isa, bool AnyHit>
-inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
+/// One ray from the root; `counters` as in trace_from. trace is what the timed kernels call:
+/// its signature has no counters argument, so not even a null pointer is passed per ray.
+template <class Isa, bool AnyHit, class Counters = NoCounters>
+[[gnu::always_inline]] inline bool trace_from_root(const QbvhView& bvh, const Ray& ray, Hit* best,
+                                                   Counters* counters = nullptr) {
   if (!bvh.nodes) return false;
   const TraversalRay<Isa> r(ray, bvh.mesh_positions, bvh.mesh_vertices);
   if (!r.w.valid) return false;
-  return trace_from<Isa, AnyHit>(bvh, r, ray.tfar, best, 0, 0);  // from the root
+  return trace_from<Isa, AnyHit>(bvh, r, ray.tfar, best, 0, 0, counters);  // from the root
+}
+
+template <class Isa, bool AnyHit>
+inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
+  return trace_from_root<Isa, AnyHit>(bvh, ray, best);
 }
 
 template <class Isa>
@@ -380,6 +413,24 @@ void intersect_batch(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t
   for (std::size_t i = 0; i < n; ++i) {
     Hit h;
     if (!trace<Isa, false>(bvh, rays[i], &h)) h = Hit{};
+    out[i] = h;
+  }
+}
+
+/// occluded_batch and intersect_batch with counters (KernelCounts): the same answers, and the work
+/// of the loop added to `counts`. Instantiated only by kernels_sse41.cpp, for the untimed
+/// diagnostic Qbvh::count_occluded / count_intersect.
+template <class Isa>
+void occluded_batch_counted(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n,
+                            KernelCounts& counts) {
+  for (std::size_t i = 0; i < n; ++i) out[i] = trace_from_root<Isa, true>(bvh, rays[i], nullptr, &counts) ? 1 : 0;
+}
+
+template <class Isa>
+void intersect_batch_counted(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n, KernelCounts& counts) {
+  for (std::size_t i = 0; i < n; ++i) {
+    Hit h;
+    if (!trace_from_root<Isa, false>(bvh, rays[i], &h, &counts)) h = Hit{};
     out[i] = h;
   }
 }

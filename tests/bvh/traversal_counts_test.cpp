@@ -1,0 +1,306 @@
+// Qbvh::count_occluded / count_intersect: the counting copy of the single-ray loop gives the
+// timed kernels' answers bit for bit, and counts exactly the work the loop does on scenes whose
+// trees are known (node visits, block tests, candidate lanes derived from traverse.hpp's loop).
+#include "support/meshes.hpp"
+#include "support/rays.hpp"
+
+#include <quadvis/bvh.hpp>
+#include <quadvis/scenes.hpp>
+
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace quadvis {
+namespace {
+
+struct Counted {
+  TraversalCounts any, closest;
+  std::uint8_t occluded = 0;
+  Hit hit;
+};
+
+// One ray through both counting entry points.
+Counted count(const Qbvh& bvh, const Ray& ray) {
+  Counted c;
+  const std::vector<Ray> rays{ray};
+  std::vector<std::uint8_t> occ(1);
+  std::vector<Hit> hit(1);
+  c.any = bvh.count_occluded(rays, occ);
+  c.closest = bvh.count_intersect(rays, hit);
+  c.occluded = occ[0];
+  c.hit = hit[0];
+  return c;
+}
+
+Ray down_from(float x, float y, float z) {
+  Ray r;
+  r.origin = {x, y, z};
+  r.dir = {0, 0, -1};
+  return r;
+}
+
+void expect_counts(const TraversalCounts& c, std::uint64_t nodes, std::uint64_t blocks, std::uint64_t candidates,
+                   const std::string& what) {
+  EXPECT_EQ(c.rays, 1u) << what;
+  EXPECT_EQ(c.nodes, nodes) << what << ": nodes";
+  EXPECT_EQ(c.blocks, blocks) << what << ": blocks";
+  EXPECT_EQ(c.candidates, candidates) << what << ": candidates";
+}
+
+// Rays from every third vertex with the vertex's skip rule (what AO casts), as qbvh_kernel_test.
+std::vector<Ray> rays_from_vertices(const Mesh& mesh, std::size_t per_vertex, std::uint64_t seed) {
+  std::vector<Ray> rays;
+  std::uint64_t state = seed;
+  for (std::uint32_t v = 0; v < mesh.positions.size(); v += 3)
+    for (std::size_t k = 0; k < per_vertex; ++k) {
+      Ray r;
+      r.origin = mesh.positions[v];
+      r.dir = test::random_direction(state);
+      r.skip_vertex = v;
+      rays.push_back(r);
+    }
+  return rays;
+}
+
+class TraversalCountsAnswers : public ::testing::TestWithParam<unsigned> {};
+
+TEST_P(TraversalCountsAnswers, CountingPassGivesTheKernelsAnswersBitForBitOnEveryIsa) {
+  const std::vector<std::pair<std::string, Mesh>> meshes = {
+      {"random_soup", test::random_soup(700, 21)},
+      {"icosphere", scenes::icosphere(3)},
+      {"torus", scenes::torus(1.0f, 0.3f, 40, 20)},
+  };
+  BuildOptions options;
+  options.max_leaf_size = GetParam();
+  for (const auto& [name, mesh] : meshes) {
+    std::vector<Ray> rays = test::random_rays(mesh, 3000, 17);
+    const std::vector<Ray> from_vertices = rays_from_vertices(mesh, 3, 23);
+    rays.insert(rays.end(), from_vertices.begin(), from_vertices.end());
+    Ray invalid;  // a zero direction: no node is visited
+    invalid.dir = {0, 0, 0};
+    rays.push_back(invalid);
+    for (Isa isa : available_isas()) {
+      const auto bvh = Qbvh::build(mesh, options, isa);
+      const std::string what = name + " " + bvh->name() + " leaf size " + std::to_string(GetParam());
+      std::vector<std::uint8_t> occ(rays.size()), occ_counted(rays.size(), 7);
+      std::vector<Hit> hit(rays.size()), hit_counted(rays.size());
+      bvh->occluded(rays, occ);
+      bvh->intersect(rays, hit);
+      const TraversalCounts any = bvh->count_occluded(rays, occ_counted);
+      const TraversalCounts closest = bvh->count_intersect(rays, hit_counted);
+      std::size_t occluded = 0, hits = 0;
+      for (std::size_t i = 0; i < rays.size(); ++i) {
+        ASSERT_EQ(occ_counted[i], occ[i]) << what << " ray " << i;
+        ASSERT_EQ(hit_counted[i].triangle, hit[i].triangle) << what << " ray " << i;
+        ASSERT_EQ(std::bit_cast<std::uint32_t>(hit_counted[i].t), std::bit_cast<std::uint32_t>(hit[i].t)) << what << " ray " << i;
+        ASSERT_EQ(std::bit_cast<std::uint32_t>(hit_counted[i].u), std::bit_cast<std::uint32_t>(hit[i].u)) << what << " ray " << i;
+        ASSERT_EQ(std::bit_cast<std::uint32_t>(hit_counted[i].v), std::bit_cast<std::uint32_t>(hit[i].v)) << what << " ray " << i;
+        occluded += occ[i];
+        hits += hit[i].hit();
+      }
+      ASSERT_GT(occluded, rays.size() / 10) << what << ": the rays should hit often enough to test something";
+      ASSERT_LT(occluded, rays.size()) << what;
+      EXPECT_EQ(any.rays, rays.size()) << what;
+      EXPECT_EQ(closest.rays, rays.size()) << what;
+      EXPECT_EQ(any.hits, occluded) << what;
+      EXPECT_EQ(closest.hits, hits) << what;
+      // Every valid ray tests the root; a hit needs a block with a candidate lane.
+      EXPECT_GE(any.nodes, rays.size() - 1) << what;
+      EXPECT_GE(any.candidates, any.hits) << what;
+      EXPECT_GE(closest.candidates, closest.hits) << what;
+      EXPECT_GE(any.blocks, any.hits) << what;
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(LeafSizes, TraversalCountsAnswers, ::testing::Values(1u, 4u, 8u));
+
+// One triangle: the builder's tree is a root (node 0) with one leaf slot of one Tri4 block whose
+// four lanes are the same triangle (the unused lanes repeat the first, wide_node.hpp). The loop
+// always starts with the root's slab test (1 node, whatever the ray) and tests the leaf's block
+// only if the slab test hits its box (1 block). Candidates are the lanes past the float sign test
+// and the skip rule: a ray through the triangle passes the sign test in all four (duplicate)
+// lanes, so 4, for any hit as for closest hit; one through the box but outside the triangle 0.
+TEST(TraversalCounts, OneTriangleCountsTheRootTheBlockAndItsFourLanes) {
+  const Mesh mesh = test::make_mesh({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, {{0, 1, 2}});
+  const auto bvh = Qbvh::build(mesh);
+  ASSERT_EQ(bvh->stats().inner_nodes, 1u);
+  ASSERT_EQ(bvh->stats().leaves, 1u);
+
+  const Counted hit = count(*bvh, down_from(0.25f, 0.25f, 1.0f));
+  EXPECT_EQ(hit.occluded, 1);
+  EXPECT_EQ(hit.hit.triangle, 0u);
+  EXPECT_EQ(hit.any.hits, 1u);
+  EXPECT_EQ(hit.closest.hits, 1u);
+  expect_counts(hit.any, 1, 1, 4, "hit, any");
+  expect_counts(hit.closest, 1, 1, 4, "hit, closest");
+
+  // In the box (x, y in [0,1], z = 0) but past the hypotenuse: the block is tested, no lane
+  // passes the sign test.
+  const Counted in_box = count(*bvh, down_from(0.9f, 0.9f, 1.0f));
+  EXPECT_EQ(in_box.occluded, 0);
+  EXPECT_FALSE(in_box.hit.hit());
+  expect_counts(in_box.any, 1, 1, 0, "in the box, any");
+  expect_counts(in_box.closest, 1, 1, 0, "in the box, closest");
+
+  // Missing the root's only box: the root's slab test, nothing else.
+  const Counted miss = count(*bvh, down_from(5.0f, 5.0f, 1.0f));
+  EXPECT_EQ(miss.occluded, 0);
+  EXPECT_EQ(miss.any.hits, 0u);
+  expect_counts(miss.any, 1, 0, 0, "miss, any");
+  expect_counts(miss.closest, 1, 0, 0, "miss, closest");
+
+  // Aimed at the triangle but ending before it (t = 1): tfar culls the box at the root.
+  Ray short_ray = down_from(0.25f, 0.25f, 1.0f);
+  short_ray.tfar = 0.5f;
+  const Counted short_counts = count(*bvh, short_ray);
+  EXPECT_EQ(short_counts.occluded, 0);
+  expect_counts(short_counts.any, 1, 0, 0, "short, any");
+  expect_counts(short_counts.closest, 1, 0, 0, "short, closest");
+
+  // Through the triangle, which the skip rule excludes (by id, and by a corner's position): the
+  // block is tested and its four lanes pass the sign test, but none survives the skip rule.
+  Ray skip_id = down_from(0.25f, 0.25f, 1.0f);
+  skip_id.skip_triangle = 0;
+  Ray skip_vertex = down_from(0.25f, 0.25f, 1.0f);
+  skip_vertex.skip_vertex = 1;
+  for (const Ray& r : {skip_id, skip_vertex}) {
+    const Counted skipped = count(*bvh, r);
+    EXPECT_EQ(skipped.occluded, 0);
+    EXPECT_FALSE(skipped.hit.hit());
+    expect_counts(skipped.any, 1, 1, 0, "skipped, any");
+    expect_counts(skipped.closest, 1, 1, 0, "skipped, closest");
+  }
+
+  // A zero direction is not traced at all (trace: !r.w.valid).
+  Ray zero;
+  zero.dir = {0, 0, 0};
+  expect_counts(count(*bvh, zero).any, 0, 0, 0, "zero direction");
+}
+
+// Two triangles 100 apart along x, one per leaf (max_leaf_size 1): the root has two leaf slots,
+// each box flat at z = 0. A vertical ray through one triangle misses the other's box: 1 node
+// (the root), 1 block (its own leaf; the other's is never tested), 4 candidate lanes.
+TEST(TraversalCounts, ARayMissingOneLeafBoxDoesNotTestItsBlock) {
+  const Mesh mesh = test::make_mesh({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {100, 0, 0}, {101, 0, 0}, {100, 1, 0}},
+                                    {{0, 1, 2}, {3, 4, 5}});
+  BuildOptions options;
+  options.max_leaf_size = 1;
+  const auto bvh = Qbvh::build(mesh, options);
+  ASSERT_EQ(bvh->stats().inner_nodes, 1u);
+  ASSERT_EQ(bvh->stats().leaves, 2u);
+  for (const auto& [x, id] : {std::pair{0.25f, 0u}, std::pair{100.25f, 1u}}) {
+    const Counted c = count(*bvh, down_from(x, 0.25f, 1.0f));
+    EXPECT_EQ(c.occluded, 1);
+    EXPECT_EQ(c.hit.triangle, id);
+    expect_counts(c.any, 1, 1, 4, "hit " + std::to_string(id) + ", any");
+    expect_counts(c.closest, 1, 1, 4, "hit " + std::to_string(id) + ", closest");
+  }
+  // Between them: in the root's node, in neither child box.
+  const Counted between = count(*bvh, down_from(50.0f, 0.25f, 1.0f));
+  expect_counts(between.any, 1, 0, 0, "between, any");
+  expect_counts(between.closest, 1, 0, 0, "between, closest");
+}
+
+// Two triangles stacked 100 apart along z, one per leaf: a vertical ray enters both leaf boxes.
+// Any hit tests the first leaf in lane order and returns on its hit: 1 block. Closest hit goes
+// near to far: the upper leaf (entry t = 1) hits at t = 1, and the lower one (entry t = 101) is
+// popped and dropped as farther than the best hit: 1 block. Through both boxes but outside both
+// triangles, closest hit tests both blocks; any hit too (no hit to stop at).
+TEST(TraversalCounts, ClosestHitDropsTheFartherLeafAfterTheNearerHits) {
+  const Mesh mesh = test::make_mesh(
+      {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, -100}, {1, 0, -100}, {0, 1, -100}}, {{0, 1, 2}, {3, 4, 5}});
+  BuildOptions options;
+  options.max_leaf_size = 1;
+  const auto bvh = Qbvh::build(mesh, options);
+  ASSERT_EQ(bvh->stats().inner_nodes, 1u);
+  ASSERT_EQ(bvh->stats().leaves, 2u);
+
+  const Counted from_above = count(*bvh, down_from(0.25f, 0.25f, 1.0f));
+  EXPECT_EQ(from_above.hit.triangle, 0u);
+  EXPECT_EQ(from_above.hit.t, 1.0f);
+  expect_counts(from_above.any, 1, 1, 4, "from above, any");
+  expect_counts(from_above.closest, 1, 1, 4, "from above, closest");
+
+  Ray from_below = down_from(0.25f, 0.25f, -200.0f);
+  from_below.dir = {0, 0, 1};
+  const Counted below = count(*bvh, from_below);
+  EXPECT_EQ(below.hit.triangle, 1u);
+  expect_counts(below.closest, 1, 1, 4, "from below, closest");
+
+  // Starting past the upper triangle (tnear 50): only the lower leaf's box is entered.
+  Ray past = down_from(0.25f, 0.25f, 1.0f);
+  past.tnear = 50.0f;
+  const Counted past_counts = count(*bvh, past);
+  EXPECT_EQ(past_counts.hit.triangle, 1u);
+  expect_counts(past_counts.any, 1, 1, 4, "past the upper, any");
+  expect_counts(past_counts.closest, 1, 1, 4, "past the upper, closest");
+
+  const Counted both_boxes = count(*bvh, down_from(0.9f, 0.9f, 1.0f));
+  EXPECT_FALSE(both_boxes.hit.hit());
+  expect_counts(both_boxes.any, 1, 2, 0, "both boxes, any");
+  expect_counts(both_boxes.closest, 1, 2, 0, "both boxes, closest");
+}
+
+// Sixteen triangles in a row along x, one per leaf: a tree with inner nodes below the root. A
+// vertical ray through one triangle enters only the boxes on the path to its leaf (the others are
+// 10 apart), so it visits as many nodes as its leaf is deep (root = depth 0, a leaf in a slot of
+// a node at depth d - 1 is at depth d) and tests one block; every leaf is at the same depth here.
+TEST(TraversalCounts, ARayThroughOneLeafVisitsTheNodesOnItsPath) {
+  std::vector<Vec3f> p;
+  std::vector<Triangle> t;
+  for (std::uint32_t i = 0; i < 16; ++i) {
+    const float x = 10.0f * float(i);
+    p.insert(p.end(), {{x, 0, 0}, {x + 1, 0, 0}, {x, 1, 0}});
+    t.push_back({3 * i, 3 * i + 1, 3 * i + 2});
+  }
+  const Mesh mesh = test::make_mesh(p, t);
+  BuildOptions options;
+  options.max_leaf_size = 1;
+  const auto bvh = Qbvh::build(mesh, options);
+  const BvhStats& s = bvh->stats();
+  ASSERT_EQ(s.leaves, 16u);
+  ASSERT_GE(s.max_leaf_depth, 2u) << "the tree should have inner nodes below the root";
+  ASSERT_EQ(s.mean_leaf_depth, double(s.max_leaf_depth)) << "the test's premise: every leaf at one depth";
+  for (std::uint32_t i = 0; i < 16; ++i) {
+    const Counted c = count(*bvh, down_from(10.0f * float(i) + 0.25f, 0.25f, 1.0f));
+    EXPECT_EQ(c.hit.triangle, i);
+    expect_counts(c.any, s.max_leaf_depth, 1, 4, "triangle " + std::to_string(i) + ", any");
+    expect_counts(c.closest, s.max_leaf_depth, 1, 4, "triangle " + std::to_string(i) + ", closest");
+  }
+  // Totals add up over a batch, and the per-ray means divide them.
+  std::vector<Ray> rays;
+  for (std::uint32_t i = 0; i < 16; ++i) rays.push_back(down_from(10.0f * float(i) + 0.25f, 0.25f, 1.0f));
+  rays.push_back(down_from(-50.0f, 0.25f, 1.0f));  // misses the root's boxes: 1 node
+  std::vector<std::uint8_t> occ(rays.size());
+  const TraversalCounts all = bvh->count_occluded(rays, occ);
+  EXPECT_EQ(all.rays, 17u);
+  EXPECT_EQ(all.hits, 16u);
+  EXPECT_EQ(all.nodes, 16 * s.max_leaf_depth + 1);
+  EXPECT_EQ(all.blocks, 16u);
+  EXPECT_EQ(all.candidates, 64u);
+  EXPECT_DOUBLE_EQ(all.nodes_per_ray(), double(16 * s.max_leaf_depth + 1) / 17.0);
+  EXPECT_DOUBLE_EQ(all.blocks_per_ray(), 16.0 / 17.0);
+  EXPECT_DOUBLE_EQ(all.candidates_per_ray(), 64.0 / 17.0);
+  EXPECT_DOUBLE_EQ(all.hit_fraction(), 16.0 / 17.0);
+}
+
+TEST(TraversalCounts, EmptyBatchIsZeroAndMismatchedOutputThrows) {
+  const auto bvh = Qbvh::build(scenes::icosphere(1));
+  const TraversalCounts none = bvh->count_occluded({}, {});
+  EXPECT_EQ(none.rays, 0u);
+  EXPECT_EQ(none.nodes_per_ray(), 0.0);
+  std::vector<Ray> rays(2, down_from(0, 0, 2));
+  std::vector<std::uint8_t> occ(1);
+  std::vector<Hit> hit(3);
+  EXPECT_THROW((void)bvh->count_occluded(rays, occ), std::invalid_argument);
+  EXPECT_THROW((void)bvh->count_intersect(rays, hit), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace quadvis
