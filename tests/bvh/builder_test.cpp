@@ -459,9 +459,9 @@ TEST(BinnedSah, DepthStaysWithinTheCapOnAGeometricSeries) {
 }
 
 TEST(BinnedSah, TreeOverHugePageArraysIsValidAndTheSameOnOneAndTwoThreads) {
-  // 200,000 primitives: the records (9.6 MB) are above kHugeArrayMin, so they and the subtrees'
-  // arena chunks are mappings of their own, and the subtrees need several chunks (about 3.2 MB
-  // of nodes in chunks of at most 8 MiB with leaves of 1: a chunk that fills starts the next).
+  // 200,000 primitives: the records (9.6 MB), the primitives' boxes and the trees are above
+  // kHugeArrayMin, mappings of their own, and with leaves of 1 the subtrees reserve about 400,000
+  // nodes (12.8 MB) from arena chunks of at most 8 MiB: a chunk that fills starts the next.
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> pos(0.0f, 100.0f), size(0.01f, 1.0f);
   std::vector<Aabb> boxes;
@@ -499,7 +499,7 @@ bool intact(const unsigned char* p, std::size_t bytes, unsigned seed) {
 
 TEST(BigArray, SmallAndLargeArraysAreAlignedWritableAndKeepTheirContents) {
   const std::size_t mib = std::size_t(1) << 20;
-  const std::vector<std::size_t> sizes{0, 1, 100, 4096, 8 * mib - 1, 8 * mib, 8 * mib + 1, 21 * mib + 123};
+  const std::vector<std::size_t> sizes{0, 1, 100, 4096, 2 * mib - 1, 2 * mib, 2 * mib + 1, 8 * mib, 21 * mib + 123};
   std::vector<unsigned char*> arrays;
   for (unsigned i = 0; i < sizes.size(); ++i) {
     auto* a = static_cast<unsigned char*>(bvh::allocate_big(sizes[i], 64));

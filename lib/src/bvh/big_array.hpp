@@ -2,10 +2,10 @@
 // Memory for the build's large arrays. On this kind of machine (a virtual machine, Linux with
 // transparent huge pages set to "madvise") first touching memory costs a page fault per 4 KiB
 // page, several µs each: filling the 190 MB of a 3.3M-triangle tree's nodes and blocks took
-// 47,000 faults, 0.6 s of a 1.7 s build. An array of 8 MiB or more is therefore allocated
-// 2 MiB-aligned and advised as huge pages before anything touches it, so it faults once per
-// 2 MiB; smaller arrays (every small mesh, every test) come from plain aligned memory and never
-// cost a whole 2 MiB page.
+// 47,000 faults, 0.6 s of a 1.7 s build. An array of 2 MiB or more is therefore a mapping of its
+// own, 2 MiB-aligned and advised as huge pages before anything touches it, so it faults once per
+// 2 MiB (its last partial 2 MiB in 4 KiB pages: nothing is rounded up); smaller arrays come from
+// malloc.
 
 #include <cstddef>
 #include <cstdint>
@@ -22,8 +22,10 @@
 namespace quadvis::bvh {
 
 inline constexpr std::size_t kHugePage = std::size_t(2) << 20;
-/// From this size on an array gets huge pages.
-inline constexpr std::size_t kHugeArrayMin = 4 * kHugePage;
+/// From this size on an array is a mapping of its own with huge pages.
+inline constexpr std::size_t kHugeArrayMin = kHugePage;
+/// The mapping's length: whole 4 KiB pages.
+inline constexpr std::size_t mapped_bytes(std::size_t bytes) { return (bytes + 4095) / 4096 * 4096; }
 
 /// `bytes` of memory aligned to at least `align` (a power of two, at most 4 KiB). From
 /// kHugeArrayMin on (on Linux) a mapping of its own, 2 MiB-aligned and advised as huge pages,
@@ -32,17 +34,17 @@ inline constexpr std::size_t kHugeArrayMin = 4 * kHugePage;
 inline void* allocate_big(std::size_t bytes, std::size_t align) {
 #ifdef __linux__
   if (bytes >= kHugeArrayMin) {
-    const std::size_t rounded = (bytes + kHugePage - 1) / kHugePage * kHugePage;
-    void* m = mmap(nullptr, rounded + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    const std::size_t length = mapped_bytes(bytes);
+    void* m = mmap(nullptr, length + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (m == MAP_FAILED) throw std::bad_alloc();
-    // Keep the 2 MiB-aligned `rounded` bytes inside the mapping, unmap the rest.
+    // Keep the `length` bytes from the first 2 MiB boundary inside the mapping, unmap the rest.
     const auto start = reinterpret_cast<std::uintptr_t>(m);
     const std::uintptr_t aligned = (start + kHugePage - 1) & ~std::uintptr_t(kHugePage - 1);
     if (aligned > start) munmap(m, aligned - start);
     if (const std::size_t tail = start + kHugePage - aligned; tail > 0)  // mapping's end minus kept end
-      munmap(reinterpret_cast<void*>(aligned + rounded), tail);
+      munmap(reinterpret_cast<void*>(aligned + length), tail);
     void* p = reinterpret_cast<void*>(aligned);
-    madvise(p, rounded, MADV_HUGEPAGE);  // a hint: if refused, the pages are 4 KiB ones
+    madvise(p, length, MADV_HUGEPAGE);  // a hint: if refused, the pages are 4 KiB ones
     return p;
   }
 #endif
@@ -57,7 +59,7 @@ inline void free_big(void* p, std::size_t bytes) noexcept {
   if (!p) return;
 #ifdef __linux__
   if (bytes >= kHugeArrayMin) {
-    munmap(p, (bytes + kHugePage - 1) / kHugePage * kHugePage);
+    munmap(p, mapped_bytes(bytes));
     return;
   }
 #endif
@@ -91,7 +93,7 @@ using BigVector = std::vector<T, BigAllocator<T>>;
 /// goes. Thread-safe: a lock around the carving, taken once per array.
 class BigArena final : public std::pmr::memory_resource {
 public:
-  explicit BigArena(std::size_t chunk_bytes = kHugeArrayMin) : chunk_bytes_(chunk_bytes) {}
+  explicit BigArena(std::size_t chunk_bytes) : chunk_bytes_(chunk_bytes) {}
   BigArena(const BigArena&) = delete;
   BigArena& operator=(const BigArena&) = delete;
   ~BigArena() override {

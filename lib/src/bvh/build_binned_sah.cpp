@@ -63,7 +63,7 @@ inline __m128 centroid_of(const PrimRef& r) { return _mm_blend_ps(_mm_load_ps(r.
 /// The centroid as is (lane 3: the index's bits), for min and max only, whose lane 3 is never read.
 inline __m128 centroid_raw(const PrimRef& r) { return _mm_load_ps(r.c); }
 
-/// The records' storage (allocate_big: huge pages from 8 MiB on), left uninitialized: it is
+/// The records' storage (allocate_big: huge pages from 2 MiB on), left uninitialized: it is
 /// first touched where it is filled, in parallel.
 struct RefArray {
   PrimRef* data = nullptr;
@@ -537,11 +537,10 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
   });
   const int shift = std::has_single_bit(leaf_packing) ? std::countr_zero(leaf_packing) : -1;
   // Chunks of about what the subtrees reserve in all (build_range: 2 (end - begin) / k + 1
-  // nodes each), at most kHugeArrayMin: a small mesh's build takes one small chunk, not a
-  // huge page. (An estimate: a subtree that does not fit starts another chunk.)
+  // nodes each; a subtree that does not fit starts another chunk), at most 8 MiB.
   const std::size_t per_leaf = std::max(1u, std::min(options.max_leaf_size, leaf_packing));
   const std::size_t reserved = 2 * n / per_leaf + 2 * (n / kParallelSubtree) + 1;
-  BigArena arena(std::min(kHugeArrayMin, reserved * sizeof(BinaryNode)));
+  BigArena arena(std::min(4 * kHugePage, reserved * sizeof(BinaryNode)));
   Context ctx{{refs.data, n}, options.max_leaf_size, options.bins, leaf_packing, shift, {}, &arena};
   for (std::uint32_t k = 0; k <= kFineBinning; ++k) ctx.small_tests[k] = ctx.groups(k);
   const auto root = build_range(ctx, 0, std::uint32_t(n), 0, range_bounds(ctx, 0, std::uint32_t(n)));
