@@ -373,24 +373,31 @@ TEST(BinnedSah, SahOnRegularGridsWithinATenthOfAPercentOfTheReference) {
 
 TEST(BinnedSah, SameTreeForOneAndManyThreadsWithParallelBinningAtTheRoot) {
   // 60k primitives: the root and its children are binned in parallel and the subtrees built
-  // in parallel; the tree must not depend on how the work was split.
-  const Mesh mesh = test::random_soup(60'000, 17);
-  const bvh::Primitives p = bvh::gather_primitives(mesh);
-  for (unsigned packing : {1u, 4u})
-    for (unsigned leaf : {1u, 16u}) {
-      BinaryBvh one, many;
-      {
-        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-        one = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, packing);
+  // in parallel; the tree must not depend on how the work was split. 200k: the records (9.6
+  // MB), the primitives' arrays and the trees are huge-page mappings of their own
+  // (big_array.hpp), and with leaves of 1 the subtrees reserve about 400,000 nodes (12.8 MB)
+  // from arena chunks of at most 8 MiB: a chunk that fills starts the next.
+  for (const std::size_t triangles : {60'000u, 200'000u}) {
+    const Mesh mesh = test::random_soup(triangles, 17);
+    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    for (unsigned packing : {1u, 4u})
+      for (unsigned leaf : {1u, 16u}) {
+        BinaryBvh one, many;
+        {
+          tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+          one = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, packing);
+        }
+        {
+          tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 4);
+          many = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, packing);
+        }
+        expect_valid_tree(one, p, leaf);
+        ASSERT_EQ(one.nodes.size(), many.nodes.size()) << triangles;
+        EXPECT_EQ(std::memcmp(one.nodes.data(), many.nodes.data(), one.nodes.size() * sizeof(BinaryNode)), 0)
+            << triangles;
+        EXPECT_EQ(one.prim_index, many.prim_index) << triangles;
       }
-      {
-        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 4);
-        many = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, packing);
-      }
-      ASSERT_EQ(one.nodes.size(), many.nodes.size());
-      EXPECT_EQ(std::memcmp(one.nodes.data(), many.nodes.data(), one.nodes.size() * sizeof(BinaryNode)), 0);
-      EXPECT_EQ(one.prim_index, many.prim_index);
-    }
+  }
 }
 
 TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOneLane) {
@@ -455,35 +462,6 @@ TEST(BinnedSah, DepthStaysWithinTheCapOnAGeometricSeries) {
     const std::size_t depth = expect_valid_tree(b, p, leaf);
     EXPECT_GT(depth, std::size_t(bvh::kMaxBinaryDepth - 33));  // the SAH went deep: the cap was needed
     EXPECT_LE(depth, std::size_t(bvh::kMaxBinaryDepth));
-  }
-}
-
-TEST(BinnedSah, TreeOverHugePageArraysIsValidAndTheSameOnOneAndTwoThreads) {
-  // 200,000 primitives: the records (9.6 MB), the primitives' boxes and the trees are above
-  // kHugeArrayMin, mappings of their own, and with leaves of 1 the subtrees reserve about 400,000
-  // nodes (12.8 MB) from arena chunks of at most 8 MiB: a chunk that fills starts the next.
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<float> pos(0.0f, 100.0f), size(0.01f, 1.0f);
-  std::vector<Aabb> boxes;
-  for (int i = 0; i < 200'000; ++i) {
-    const Vec3f lo{pos(rng), pos(rng), pos(rng)};
-    boxes.push_back({lo, lo + Vec3f{size(rng), size(rng), size(rng)}});
-  }
-  const bvh::Primitives p = primitives_of(boxes);
-  for (unsigned leaf : {1u, 4u}) {
-    BinaryBvh one, two;
-    {
-      tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
-      one = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, leaf);
-    }
-    {
-      tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
-      two = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, leaf);
-    }
-    expect_valid_tree(one, p, leaf);
-    ASSERT_EQ(one.nodes.size(), two.nodes.size());
-    EXPECT_EQ(std::memcmp(one.nodes.data(), two.nodes.data(), one.nodes.size() * sizeof(BinaryNode)), 0);
-    EXPECT_EQ(one.prim_index, two.prim_index);
   }
 }
 

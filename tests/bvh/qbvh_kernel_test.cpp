@@ -17,28 +17,12 @@
 namespace quadvis {
 namespace {
 
-// Rays from every k-th vertex of the mesh, in random directions, with the vertex's skip rule:
-// what AO casts (the kernel must drop exactly the triangles around the origin).
-std::vector<Ray> rays_from_vertices(const Mesh& mesh, std::size_t per_vertex, std::uint64_t seed) {
-  std::vector<Ray> rays;
-  std::uint64_t state = seed;
-  for (std::uint32_t v = 0; v < mesh.positions.size(); v += 3)
-    for (std::size_t k = 0; k < per_vertex; ++k) {
-      Ray r;
-      r.origin = mesh.positions[v];
-      r.dir = test::random_direction(state);
-      r.skip_vertex = v;
-      rays.push_back(r);
-    }
-  return rays;
-}
-
 class QbvhKernels : public ::testing::TestWithParam<unsigned> {};
 
 TEST_P(QbvhKernels, EveryLeafSizeAndIsaMatchesBruteForceAndEachOtherBitForBit) {
   const Mesh mesh = test::random_soup(600, 11);
   std::vector<Ray> rays = test::random_rays(mesh, 4000, 5);
-  const std::vector<Ray> from_vertices = rays_from_vertices(mesh, 4, 9);
+  const std::vector<Ray> from_vertices = test::rays_from_vertices(mesh, 4, 9);
   rays.insert(rays.end(), from_vertices.begin(), from_vertices.end());
 
   const test::BruteForceTracer brute(mesh);

@@ -52,21 +52,6 @@ void expect_counts(const TraversalCounts& c, std::uint64_t nodes, std::uint64_t 
   EXPECT_EQ(c.candidates, candidates) << what << ": candidates";
 }
 
-// Rays from every third vertex with the vertex's skip rule (what AO casts), as qbvh_kernel_test.
-std::vector<Ray> rays_from_vertices(const Mesh& mesh, std::size_t per_vertex, std::uint64_t seed) {
-  std::vector<Ray> rays;
-  std::uint64_t state = seed;
-  for (std::uint32_t v = 0; v < mesh.positions.size(); v += 3)
-    for (std::size_t k = 0; k < per_vertex; ++k) {
-      Ray r;
-      r.origin = mesh.positions[v];
-      r.dir = test::random_direction(state);
-      r.skip_vertex = v;
-      rays.push_back(r);
-    }
-  return rays;
-}
-
 class TraversalCountsAnswers : public ::testing::TestWithParam<unsigned> {};
 
 TEST_P(TraversalCountsAnswers, CountingPassGivesTheKernelsAnswersBitForBitOnEveryIsa) {
@@ -79,7 +64,7 @@ TEST_P(TraversalCountsAnswers, CountingPassGivesTheKernelsAnswersBitForBitOnEver
   options.max_leaf_size = GetParam();
   for (const auto& [name, mesh] : meshes) {
     std::vector<Ray> rays = test::random_rays(mesh, 3000, 17);
-    const std::vector<Ray> from_vertices = rays_from_vertices(mesh, 3, 23);
+    const std::vector<Ray> from_vertices = test::rays_from_vertices(mesh, 3, 23);
     rays.insert(rays.end(), from_vertices.begin(), from_vertices.end());
     Ray invalid;  // a zero direction: no node is visited
     invalid.dir = {0, 0, 0};

@@ -19,6 +19,20 @@ Vec3f random_direction(std::uint64_t& state) {
   return direction(rng);
 }
 
+std::vector<Ray> rays_from_vertices(const Mesh& mesh, std::size_t per_vertex, std::uint64_t seed) {
+  std::vector<Ray> rays;
+  std::uint64_t state = seed;
+  for (std::uint32_t v = 0; v < mesh.positions.size(); v += 3)
+    for (std::size_t k = 0; k < per_vertex; ++k) {
+      Ray r;
+      r.origin = mesh.positions[v];
+      r.dir = random_direction(state);
+      r.skip_vertex = v;
+      rays.push_back(r);
+    }
+  return rays;
+}
+
 std::vector<Ray> random_rays(const Mesh& mesh, std::size_t n, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   const Aabb b = bounds(mesh);

@@ -19,6 +19,9 @@ std::vector<Ray> random_rays(const Mesh& mesh, std::size_t n, std::uint64_t seed
 std::vector<Ray> rays_at_vertices_and_edges(const Mesh& mesh, bool edges, std::uint64_t seed);
 /// n rays from `inside` in uniformly random directions, unbounded.
 std::vector<Ray> rays_from_point(Vec3f inside, std::size_t n, std::uint64_t seed);
+/// per_vertex rays from every third vertex of the mesh, in random directions, with the vertex's
+/// skip rule: what AO casts (a kernel must drop exactly the triangles around the origin).
+std::vector<Ray> rays_from_vertices(const Mesh& mesh, std::size_t per_vertex, std::uint64_t seed);
 /// A uniformly random unit vector.
 Vec3f random_direction(std::uint64_t& state);
 
