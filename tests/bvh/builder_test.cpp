@@ -482,7 +482,7 @@ TEST(BigArray, SmallAndLargeArraysAreAlignedWritableAndKeepTheirContents) {
   for (unsigned i = 0; i < sizes.size(); ++i) {
     auto* a = static_cast<unsigned char*>(bvh::allocate_big(sizes[i], 64));
     ASSERT_NE(a, nullptr);
-    const std::uintptr_t align = sizes[i] >= bvh::kHugeArrayMin ? bvh::kHugePage : 64;
+    const std::uintptr_t align = bvh::kOwnMappings && sizes[i] >= bvh::kHugeArrayMin ? bvh::kHugePage : 64;
     EXPECT_EQ(reinterpret_cast<std::uintptr_t>(a) % align, 0u) << sizes[i] << " bytes";
     fill(a, sizes[i], i);
     arrays.push_back(a);
@@ -492,7 +492,7 @@ TEST(BigArray, SmallAndLargeArraysAreAlignedWritableAndKeepTheirContents) {
     bvh::free_big(arrays[i], sizes[i]);
   }
   bvh::BigVector<double> v(3 * mib);  // 24 MiB, through BigAllocator
-  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(v.data()) % bvh::kHugePage, 0u);
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(v.data()) % (bvh::kOwnMappings ? bvh::kHugePage : 64), 0u);
   v.back() = 1.5;
   v.resize(5 * mib, 2.5);  // grows: a new mapping, the old one unmapped
   EXPECT_EQ(v[3 * mib - 1], 1.5);
@@ -502,6 +502,7 @@ TEST(BigArray, SmallAndLargeArraysAreAlignedWritableAndKeepTheirContents) {
 TEST(BigArray, LargeArraysAreAdvisedAsTransparentHugePages) {
   // Linux: the kernel lists a mapping advised MADV_HUGEPAGE as "THPeligible: 1" in smaps when
   // THP is "madvise" or "always" (under "never" nothing is, and there is nothing to check).
+  if (!bvh::kOwnMappings) GTEST_SKIP() << "large arrays come from malloc here (not Linux, or AddressSanitizer)";
   std::ifstream mode("/sys/kernel/mm/transparent_hugepage/enabled");
   std::string modes;
   if (!mode || !std::getline(mode, modes) || modes.find("[never]") != std::string::npos)

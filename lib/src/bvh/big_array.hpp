@@ -5,7 +5,7 @@
 // 47,000 faults, 0.6 s of a 1.7 s build. An array of 2 MiB or more is therefore a mapping of its
 // own, 2 MiB-aligned and advised as huge pages before anything touches it, so it faults once per
 // 2 MiB (its last partial 2 MiB in 4 KiB pages: nothing is rounded up); smaller arrays come from
-// malloc.
+// malloc. Under AddressSanitizer every array comes from malloc, where ASan guards its bounds.
 
 #include <cstddef>
 #include <cstdint>
@@ -15,7 +15,8 @@
 #include <new>
 #include <vector>
 
-#ifdef __linux__
+#if defined(__linux__) && !defined(__SANITIZE_ADDRESS__)
+#define QUADVIS_BIG_ARRAY_MAPPINGS 1
 #include <sys/mman.h>
 #endif
 
@@ -24,15 +25,21 @@ namespace quadvis::bvh {
 inline constexpr std::size_t kHugePage = std::size_t(2) << 20;
 /// From this size on an array is a mapping of its own with huge pages.
 inline constexpr std::size_t kHugeArrayMin = kHugePage;
+/// Whether arrays from kHugeArrayMin on are mappings of their own (Linux, not under ASan).
+#ifdef QUADVIS_BIG_ARRAY_MAPPINGS
+inline constexpr bool kOwnMappings = true;
+#else
+inline constexpr bool kOwnMappings = false;
+#endif
 /// The mapping's length: whole 4 KiB pages.
 inline constexpr std::size_t mapped_bytes(std::size_t bytes) { return (bytes + 4095) / 4096 * 4096; }
 
 /// `bytes` of memory aligned to at least `align` (a power of two, at most 4 KiB). From
-/// kHugeArrayMin on (on Linux) a mapping of its own, 2 MiB-aligned and advised as huge pages,
+/// kHugeArrayMin on (kOwnMappings) a mapping of its own, 2 MiB-aligned and advised as huge pages,
 /// returned to the system when freed (through malloc a freed array can stay resident in its
 /// heap). Release with free_big(p, bytes), the same bytes. Throws std::bad_alloc.
 inline void* allocate_big(std::size_t bytes, std::size_t align) {
-#ifdef __linux__
+#ifdef QUADVIS_BIG_ARRAY_MAPPINGS
   if (bytes >= kHugeArrayMin) {
     const std::size_t length = mapped_bytes(bytes);
     void* m = mmap(nullptr, length + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
@@ -57,7 +64,7 @@ inline void* allocate_big(std::size_t bytes, std::size_t align) {
 
 inline void free_big(void* p, std::size_t bytes) noexcept {
   if (!p) return;
-#ifdef __linux__
+#ifdef QUADVIS_BIG_ARRAY_MAPPINGS
   if (bytes >= kHugeArrayMin) {
     munmap(p, mapped_bytes(bytes));
     return;
