@@ -30,7 +30,7 @@ static_assert(sizeof(BinaryNode) == 32);
 
 struct BinaryBvh {
   BigVector<BinaryNode> nodes;             ///< depth-first order; nodes[0] is the root
-  BigVector<std::uint32_t> prim_index;   ///< leaf order → input primitive
+  BigVector<std::uint32_t> prim_index;     ///< leaf order → input primitive
 };
 
 /// Builds over primitives i with boxes[i], centroids[i]. Leaves hold at most
