@@ -5,6 +5,7 @@
 #include "support/sanitizer.hpp"
 #include "support/run.hpp"
 
+#include <quadvis/bvh.hpp>
 #include <quadvis/io.hpp>
 #include <quadvis/memory.hpp>
 
@@ -264,14 +265,17 @@ TEST(CliBytesPerTriangle, InfoReportsTheMeshsBytesAndBothTreesBytesPerTriangleWi
   EXPECT_EQ(j["mesh_bytes"].get<std::uint64_t>(), kTorusMeshBytes);
   for (const char* tree : {"qbvh", "bvh2"}) {
     const auto& s = j["bvh"][tree];
-    const double tree_only = double(s["node_bytes"].get<std::uint64_t>() + s["triangle_bytes"].get<std::uint64_t>());
+    const double tree_only = double(s["node_bytes"].get<std::uint64_t>() + s["wide8_node_bytes"].get<std::uint64_t>() +
+                                    s["triangle_bytes"].get<std::uint64_t>());
     EXPECT_DOUBLE_EQ(s["bytes_per_triangle_with_mesh"].get<double>(), (tree_only + double(kTorusMeshBytes)) / 4096.0) << tree;
     EXPECT_GT(s["bytes_per_triangle_with_mesh"].get<double>(), s["bytes_per_triangle"].get<double>() + 30) << tree;
   }
   const RunResult text = run_quadvis({"info", data_file("torus.off").string()});
   ASSERT_EQ(text.status, 0) << text.err;
   EXPECT_NE(text.out.find("  mesh bytes                    131076        131076\n"), std::string::npos) << text.out;
-  EXPECT_NE(text.out.find("  B/tri with mesh                 "), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("\n  B/tri with mesh       "), std::string::npos) << text.out;
+  // On avx2 the quad-BVH also holds its 8-wide nodes, and says so.
+  EXPECT_EQ(text.out.find("\n  8-wide node bytes     ") != std::string::npos, default_isa() == Isa::avx2) << text.out;
   EXPECT_NE(text.out.find("with mesh: those and the\n   mesh's positions, triangles"), std::string::npos) << text.out;
 }
 

@@ -149,7 +149,7 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
             repeat, [&] { return Qbvh::build(mesh, {}, isa); }, [](const Qbvh& t) { return t.stats().build_ms; },
             b.build_ms);
         b.bytes_per_triangle = q->stats().bytes_per_triangle();
-        b.bytes_per_triangle_with_mesh = with_mesh(q->stats().node_bytes + q->stats().triangle_bytes);
+        b.bytes_per_triangle_with_mesh = with_mesh(q->stats().tracer_bytes());
         b.inner_nodes = (long long)q->stats().inner_nodes;
         b.max_depth = (long long)q->stats().max_leaf_depth;
         b.tracer = q;
@@ -167,7 +167,7 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
       std::shared_ptr<const Bvh2> t = median_build(
           repeat, [&] { return Bvh2::build(mesh); }, [](const Bvh2& x) { return x.stats().build_ms; }, b.build_ms);
       b.bytes_per_triangle = t->stats().bytes_per_triangle();
-      b.bytes_per_triangle_with_mesh = with_mesh(t->stats().node_bytes + t->stats().triangle_bytes);
+      b.bytes_per_triangle_with_mesh = with_mesh(t->stats().tracer_bytes());
       b.inner_nodes = (long long)t->stats().inner_nodes;
       b.max_depth = (long long)t->stats().max_leaf_depth;
       b.tracer = std::move(t);
@@ -352,7 +352,11 @@ JobTrees bench_trees(const BenchOptions& opt) {
   std::stringstream ss(opt.backends);
   std::string name;
   while (std::getline(ss, name, ',')) {
-    if (name == "qbvh") t.qbvh_built = unsigned(available_isas().size());
+    if (name == "qbvh") {
+      const std::vector<Isa> isas = available_isas();
+      t.qbvh_built = unsigned(isas.size());
+      t.qbvh_wide8 = unsigned(std::count(isas.begin(), isas.end(), Isa::avx2));
+    }
     if (name == "bvh2") t.bvh2 = 1;
     if (name == "cgal") t.cgal = true;
     if (name == "embree") t.embree = true;

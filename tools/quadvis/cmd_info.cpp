@@ -38,6 +38,7 @@ nlohmann::json stats_json(const BvhStats& s, double with_mesh = -1) {
           {"mean_leaf_size", s.mean_leaf_size},
           {"sah_cost", s.sah_cost},
           {"node_bytes", s.node_bytes},
+          {"wide8_node_bytes", s.wide8_node_bytes},
           {"triangle_bytes", s.triangle_bytes},
           {"bytes_per_triangle", s.bytes_per_triangle()}};
   if (with_mesh >= 0) j["bytes_per_triangle_with_mesh"] = with_mesh;
@@ -91,6 +92,7 @@ int run_info(const InfoOptions& opt) {
   JobTrees trees;
   trees.qbvh_built = opt.bvh.empty() ? 1 : 0;
   trees.qbvh_mapped = !opt.bvh.empty();
+  trees.qbvh_wide8 = default_isa() == Isa::avx2 ? 1 : 0;
   trees.bvh2 = 1;
   trees.writes_mesh = false;
   precheck_bvh_file(opt.bvh);
@@ -100,7 +102,7 @@ int run_info(const InfoOptions& opt) {
   // of the mesh (zero-area ones included: the Mesh keeps them).
   const std::uint64_t mesh_b = mesh_bytes(mesh);
   const auto with_mesh = [&](const BvhStats& s) {
-    return double(s.node_bytes + s.triangle_bytes + mesh_b) / double(std::max<std::size_t>(1, mesh.triangle_count()));
+    return double(s.tracer_bytes() + mesh_b) / double(std::max<std::size_t>(1, mesh.triangle_count()));
   };
   const MeshDiagnostics& d = mesh.diagnostics;
   const Aabb box = bounds(mesh);
@@ -173,12 +175,16 @@ int run_info(const InfoOptions& opt) {
   row("triangles per leaf", fmt::format("{:.2f}", q.mean_leaf_size), fmt::format("{:.2f}", b.mean_leaf_size));
   row("SAH cost", fmt::format("{:.2f}", q.sah_cost), fmt::format("{:.2f}", b.sah_cost));
   row("node bytes", fmt::format("{}", q.node_bytes), fmt::format("{}", b.node_bytes));
+  if (q.wide8_node_bytes) row("8-wide node bytes", fmt::format("{}", q.wide8_node_bytes), "-");
   row("triangle bytes", fmt::format("{}", q.triangle_bytes), fmt::format("{}", b.triangle_bytes));
   row("bytes per triangle", fmt::format("{:.1f}", q.bytes_per_triangle()), fmt::format("{:.1f}", b.bytes_per_triangle()));
   row("mesh bytes", fmt::format("{}", mesh_b), fmt::format("{}", mesh_b));
   row("B/tri with mesh", fmt::format("{:.1f}", with_mesh(q)), fmt::format("{:.1f}", with_mesh(b)));
   fmt::print("  (bytes per triangle: nodes and triangle blocks, per triangle in the tree; with mesh: those and the\n"
              "   mesh's positions, triangles, triangle-to-polygon map, polygons and normals, per mesh triangle)\n");
+  if (q.wide8_node_bytes)
+    fmt::print("  (8-wide node bytes: the avx2 kernels' nodes, made from the 4-wide ones at build or load; QUADVIS_ISA=sse41\n"
+               "   traces without them)\n");
   if (!opt.bvh.empty()) fmt::print("  (qbvh loaded from {})\n", opt.bvh);
   return 0;
 }

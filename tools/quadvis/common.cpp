@@ -112,6 +112,7 @@ Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_
   JobTrees trees;
   trees.qbvh_built = bvh_file.empty() ? 1 : 0;
   trees.qbvh_mapped = !bvh_file.empty();
+  trees.qbvh_wide8 = default_isa() == Isa::avx2 ? 1 : 0;
   trees.other_bytes = other_bytes;
   precheck_bvh_file(bvh_file);
   s.mesh = read_traceable_mesh(mesh_path, trees);

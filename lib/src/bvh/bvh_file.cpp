@@ -591,9 +591,9 @@ std::unique_ptr<Qbvh> load_qbvh(const Mesh& mesh, const fs::path& path, Isa isa)
   impl->mesh_triangle_count = mesh.triangles.size();
   impl->options.max_leaf_size = h.max_leaf_size;
   impl->options.bins = h.bins;
-  impl->isa = isa;
-  impl->kernels = &bvh::kernels_for(isa);
   impl->stats = bvh::wide_stats(v.nodes, v.blocks.size(), std::size_t(h.tree_triangles));
+  bvh::set_isa(*impl, isa);
+  impl->stats.wide8_node_bytes = impl->nodes8.size() * sizeof(bvh::WideNode8);
   impl->stats.load_ms = ms_since(start);
   return QbvhAccess::make(std::move(impl));
 }

@@ -1,9 +1,11 @@
 // The AVX2 kernels, compiled with -mavx2 (lib/CMakeLists.txt) and run only where the CPU has
-// AVX2 (available_isas): occluded_from_origin traces 8-ray packets in __m256 lanes
-// (traverse_packet.hpp); single rays go through the SSE4.1 kernels, which this file does not
-// instantiate. Everything instantiated here is over the Avx2 tag, so no AVX-encoded copy of a
-// template shared with the SSE path exists (the linker keeps one copy of each).
+// AVX2 (available_isas): single rays walk the 8-wide nodes (QbvhView::nodes8, widen_to_8.hpp),
+// eight child boxes in one __m256 slab test, and the quad-BVH's Tri4 blocks in __m128 lanes;
+// occluded_from_origin traces 8-ray packets in __m256 lanes over the 8-wide nodes
+// (traverse_packet.hpp). Everything instantiated here is over the Avx2 tag, so no AVX-encoded
+// copy of a template shared with the SSE path exists (the linker keeps one copy of each).
 // -mavx2 does not enable FMA, and -ffp-contract=off holds here as everywhere: no contraction.
+#include "bvh/traverse.hpp"
 #include "bvh/traverse_packet.hpp"
 #include "simd/vfloat4_sse41.hpp"
 #include "simd/vfloat8_avx2.hpp"
@@ -13,5 +15,17 @@
 #endif
 
 namespace quadvis::bvh {
-const KernelTable kKernelsAvx2{&occluded_sse41, &intersect_sse41, &occluded_from_origin_batch<simd::Avx2, simd::Avx2>};
+namespace {
+using Wide = Wide8<simd::Avx2>;
+void occluded_avx2(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
+  occluded_batch<simd::Avx2, Wide>(bvh, rays, out, n);
 }
+void intersect_avx2(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n) {
+  intersect_batch<simd::Avx2, Wide>(bvh, rays, out, n);
+}
+void occluded_from_origin_avx2(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
+  occluded_from_origin_batch<simd::Avx2, simd::Avx2, Wide>(bvh, rays, out, n);
+}
+}  // namespace
+const KernelTable kKernelsAvx2{&occluded_avx2, &intersect_avx2, &occluded_from_origin_avx2};
+}  // namespace quadvis::bvh

@@ -7,12 +7,14 @@
 #include <quadvis/bvh.hpp>
 
 namespace quadvis::bvh {
+namespace {
 void occluded_sse41(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
   occluded_batch<simd::Sse41>(bvh, rays, out, n);
 }
 void intersect_sse41(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n) {
   intersect_batch<simd::Sse41>(bvh, rays, out, n);
 }
+}  // namespace
 const KernelTable kKernelsSse41{&occluded_sse41, &intersect_sse41, &occluded_sse41};
 
 // The counting copies of the two loops above (traverse.hpp, Counters = KernelCounts), for

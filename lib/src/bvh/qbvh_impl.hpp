@@ -3,6 +3,7 @@
 // .qbvh file code (bvh_file.cpp), which makes a Qbvh whose nodes and blocks live in a mapped file.
 
 #include "bvh/collapse_to_wide.hpp"
+#include "bvh/big_array.hpp"
 #include "bvh/wide_node.hpp"
 
 #include <quadvis/bvh.hpp>
@@ -19,6 +20,7 @@ namespace quadvis {
 struct Qbvh::Impl {
   bvh::WideBvh4 tree;                    ///< built: owns the nodes and blocks (empty when loaded)
   std::shared_ptr<const void> storage;   ///< loaded: keeps the mapping (or buffer) `view` points into
+  bvh::BigVector<bvh::WideNode8> nodes8;      ///< avx2: the 8-wide nodes its single-ray kernels walk (set_isa)
   bvh::QbvhView view;
   std::size_t node_count = 0, block_count = 0;  ///< of view.nodes, view.blocks
   /// The triangles of the mesh it was built for or loaded against (with view.mesh_positions, what
@@ -49,6 +51,9 @@ std::uint64_t mesh_fingerprint(std::span<const Vec3f> positions, std::span<const
 BvhStats wide_stats(std::span<const WideNode4> nodes, std::size_t blocks, std::size_t triangles);
 /// The kernels of `isa`.
 const KernelTable& kernels_for(Isa isa);
+/// Makes `q` (its view over nodes and blocks set) trace with `isa`: its kernels, and for avx2 the
+/// 8-wide nodes widened from its 4-wide ones (q.nodes8, view.nodes8).
+void set_isa(Qbvh::Impl& q, Isa isa);
 
 /// xxHash64 (Yann Collet; the algorithm of its XXH64 spec), streaming: update() any number of
 /// times, digest() at the end. The checksum and mesh fingerprint of .qbvh files (bvh_file.hpp).

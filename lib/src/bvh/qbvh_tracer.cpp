@@ -1,6 +1,7 @@
 #include "bvh/collapse_to_wide.hpp"
 #include "bvh/primitives.hpp"
 #include "bvh/qbvh_impl.hpp"
+#include "bvh/widen_to_8.hpp"
 
 #include <quadvis/bvh.hpp>
 
@@ -67,20 +68,26 @@ const bvh::KernelTable& bvh::kernels_for(Isa isa) {
   throw std::invalid_argument("unknown ISA");
 }
 
+void bvh::set_isa(Qbvh::Impl& q, Isa isa) {
+  q.isa = isa;
+  q.kernels = &bvh::kernels_for(isa);
+  q.nodes8 = isa == Isa::avx2 ? bvh::widen_to_8(q.nodes()) : bvh::BigVector<bvh::WideNode8>{};
+  q.view.nodes8 = q.nodes8.empty() ? nullptr : q.nodes8.data();
+}
+
 Qbvh::Qbvh(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Qbvh::~Qbvh() = default;
 
 std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options, Isa isa) {
   const auto start = std::chrono::steady_clock::now();
   auto impl = std::make_unique<Impl>();
-  const bvh::Primitives prims = bvh::gather_primitives(mesh);
-  const bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options, 4);
-  impl->tree = bvh::collapse_to_wide(binary, mesh.positions, mesh.triangles, prims.triangle);
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  impl->stats = bvh::wide_stats(impl->tree.nodes, impl->tree.blocks.size(), prims.triangle.size());
-  impl->stats.build_ms = ms;
-  impl->isa = isa;
-  impl->kernels = &bvh::kernels_for(isa);
+  std::size_t triangles = 0;
+  {  // the primitives and the binary tree are freed before the 8-wide nodes are made
+    const bvh::Primitives prims = bvh::gather_primitives(mesh);
+    const bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options, 4);
+    impl->tree = bvh::collapse_to_wide(binary, mesh.positions, mesh.triangles, prims.triangle);
+    triangles = prims.triangle.size();
+  }
   impl->mesh_triangles = mesh.triangles.data();
   impl->mesh_triangle_count = mesh.triangles.size();
   impl->options = options;
@@ -90,6 +97,11 @@ std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options,
   impl->view.blocks = impl->tree.blocks.data();
   impl->view.mesh_positions = mesh.positions.data();
   impl->view.mesh_vertices = mesh.positions.size();
+  bvh::set_isa(*impl, isa);  // on avx2, widening to 8 is part of the build
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  impl->stats = bvh::wide_stats(impl->nodes(), impl->block_count, triangles);
+  impl->stats.wide8_node_bytes = impl->nodes8.size() * sizeof(bvh::WideNode8);
+  impl->stats.build_ms = ms;
   return std::unique_ptr<Qbvh>(new Qbvh(std::move(impl)));
 }
 

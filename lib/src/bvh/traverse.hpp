@@ -9,12 +9,14 @@
 #include "bvh/wide_node.hpp"
 #include "geometry/triangle_watertight.hpp"
 #include "simd/vfloat4.hpp"
+#include "simd/vfloat8.hpp"
 
 #include <bit>
 #include <cstddef>
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 
 namespace quadvis::bvh {
 
@@ -41,44 +43,19 @@ struct KernelCounts {
   std::uint64_t nodes = 0, blocks = 0, candidates = 0;
 };
 
-template <class Isa>
-struct TraversalRay {
-  using VF = simd::VFloat4<Isa>;
+/// What box_test needs of a ray, for nodes of type Node (WideNode4 or WideNode8) tested in VF lanes.
+template <class VF, class Node>
+struct BoxRay {
   VF ox, oy, oz;   // origin, broadcast
   VF ix, iy, iz;   // 1/dir, exactly (±inf for a zero component; see box_test)
   VF fx, fy, fz;   // 1/dir * kRobustFarScale, for the far planes (box_test)
-  // Byte offsets into a WideNode4 of the near and far planes of each axis, picked once by the
-  // direction's sign (lo_a and hi_a are adjacent 16-byte arrays), so box_test does no selects.
-  std::uint32_t near_x, near_y, near_z, far_x, far_y, far_z;
-  geometry::WatertightRay w;
-  std::uint32_t off_kx, off_ky, off_kz;  // byte offsets of the permuted axes' rows in Tri4::a
-  VF wo_x, wo_y, wo_z;  // origin in the permuted axes of the watertight test
-  VF sx, sy, sz;        // its shear constants
   VF tnear;
-  bool has_skip;           // the ray has a skip rule (ray.hpp)
-  bool skip_by_position;   // ... that names a vertex, at skip_position
-  Vec3f skip_position;
-  VF skip_px, skip_py, skip_pz;  // skip_position, broadcast
-  std::uint32_t skip_triangle;
+  // Byte offsets into a Node of the near and far planes of each axis, picked once by the
+  // direction's sign (lo_a and hi_a are adjacent arrays), so box_test does no selects.
+  std::uint32_t near_x, near_y, near_z, far_x, far_y, far_z;
 
-  TraversalRay(const Ray& r, const Vec3f* positions, std::size_t vertices) : w(geometry::prepare_watertight(r)) {
-    off_kx = std::uint32_t(w.kx) * 16;
-    off_ky = std::uint32_t(w.ky) * 16;
-    off_kz = std::uint32_t(w.kz) * 16;
-    wo_x = VF::broadcast(w.origin[w.kx]);
-    wo_y = VF::broadcast(w.origin[w.ky]);
-    wo_z = VF::broadcast(w.origin[w.kz]);
-    sx = VF::broadcast(w.sx);
-    sy = VF::broadcast(w.sy);
-    sz = VF::broadcast(w.sz);
+  explicit BoxRay(const Ray& r) {
     tnear = VF::broadcast(r.tnear);
-    skip_by_position = r.skip_vertex < vertices;
-    skip_position = skip_by_position ? positions[r.skip_vertex] : Vec3f{};
-    skip_px = VF::broadcast(skip_position.x);
-    skip_py = VF::broadcast(skip_position.y);
-    skip_pz = VF::broadcast(skip_position.z);
-    skip_triangle = r.skip_triangle;
-    has_skip = skip_by_position || skip_triangle != kInvalid;
     ox = VF::broadcast(r.origin.x);
     oy = VF::broadcast(r.origin.y);
     oz = VF::broadcast(r.origin.z);
@@ -89,13 +66,50 @@ struct TraversalRay {
     fx = VF::broadcast(inv_x * kRobustFarScale);
     fy = VF::broadcast(inv_y * kRobustFarScale);
     fz = VF::broadcast(inv_z * kRobustFarScale);
+    constexpr std::uint32_t row = sizeof(Node::lo_x);
     const auto planes = [](bool neg, std::uint32_t lo, std::uint32_t& near, std::uint32_t& far) {
-      near = neg ? lo + 16 : lo;
-      far = neg ? lo : lo + 16;
+      near = neg ? lo + row : lo;
+      far = neg ? lo : lo + row;
     };
-    planes(std::signbit(inv_x), offsetof(WideNode4, lo_x), near_x, far_x);
-    planes(std::signbit(inv_y), offsetof(WideNode4, lo_y), near_y, far_y);
-    planes(std::signbit(inv_z), offsetof(WideNode4, lo_z), near_z, far_z);
+    planes(std::signbit(inv_x), offsetof(Node, lo_x), near_x, far_x);
+    planes(std::signbit(inv_y), offsetof(Node, lo_y), near_y, far_y);
+    planes(std::signbit(inv_z), offsetof(Node, lo_z), near_z, far_z);
+  }
+};
+
+/// A ray prepared for the quad-BVH's loop: its box test on 4-wide nodes (the BoxRay base) and
+/// the watertight triangle test on Tri4 blocks.
+template <class Isa>
+struct TraversalRay : BoxRay<simd::VFloat4<Isa>, WideNode4> {
+  using VF = simd::VFloat4<Isa>;
+  geometry::WatertightRay w;
+  std::uint32_t off_kx, off_ky, off_kz;  // byte offsets of the permuted axes' rows in Tri4::a
+  VF wo_x, wo_y, wo_z;  // origin in the permuted axes of the watertight test
+  VF sx, sy, sz;        // its shear constants
+  bool has_skip;           // the ray has a skip rule (ray.hpp)
+  bool skip_by_position;   // ... that names a vertex, at skip_position
+  Vec3f skip_position;
+  VF skip_px, skip_py, skip_pz;  // skip_position, broadcast
+  std::uint32_t skip_triangle;
+
+  TraversalRay(const Ray& r, const Vec3f* positions, std::size_t vertices)
+      : BoxRay<VF, WideNode4>(r), w(geometry::prepare_watertight(r)) {
+    off_kx = std::uint32_t(w.kx) * 16;
+    off_ky = std::uint32_t(w.ky) * 16;
+    off_kz = std::uint32_t(w.kz) * 16;
+    wo_x = VF::broadcast(w.origin[w.kx]);
+    wo_y = VF::broadcast(w.origin[w.ky]);
+    wo_z = VF::broadcast(w.origin[w.kz]);
+    sx = VF::broadcast(w.sx);
+    sy = VF::broadcast(w.sy);
+    sz = VF::broadcast(w.sz);
+    skip_by_position = r.skip_vertex < vertices;
+    skip_position = skip_by_position ? positions[r.skip_vertex] : Vec3f{};
+    skip_px = VF::broadcast(skip_position.x);
+    skip_py = VF::broadcast(skip_position.y);
+    skip_pz = VF::broadcast(skip_position.z);
+    skip_triangle = r.skip_triangle;
+    has_skip = skip_by_position || skip_triangle != kInvalid;
   }
 };
 static_assert(offsetof(Tri4, b) == offsetof(Tri4, a) + 48 && offsetof(Tri4, c) == offsetof(Tri4, a) + 96 &&
@@ -103,6 +117,28 @@ static_assert(offsetof(Tri4, b) == offsetof(Tri4, a) + 48 && offsetof(Tri4, c) =
 static_assert(offsetof(WideNode4, hi_x) == offsetof(WideNode4, lo_x) + 16 &&
               offsetof(WideNode4, hi_y) == offsetof(WideNode4, lo_y) + 16 &&
               offsetof(WideNode4, hi_z) == offsetof(WideNode4, lo_z) + 16);
+static_assert(offsetof(WideNode8, hi_x) == offsetof(WideNode8, lo_x) + 32 &&
+              offsetof(WideNode8, hi_y) == offsetof(WideNode8, lo_y) + 32 &&
+              offsetof(WideNode8, hi_z) == offsetof(WideNode8, lo_z) + 32);
+
+/// The node width trace_from walks: Wide4 the quad-BVH's nodes (QbvhView::nodes) in VFloat4
+/// lanes, Wide8 the AVX2 kernels' 8-wide nodes (QbvhView::nodes8) in VFloat8 lanes.
+template <class Isa>
+struct Wide4 {
+  using Node = WideNode4;
+  using VF = simd::VFloat4<Isa>;
+  static constexpr int width = 4;
+  static constexpr int stack_size = kWideStackSize;
+  static const Node* nodes(const QbvhView& bvh) { return bvh.nodes; }
+};
+template <class Isa>
+struct Wide8 {
+  using Node = WideNode8;
+  using VF = simd::VFloat8<Isa>;
+  static constexpr int width = 8;
+  static constexpr int stack_size = kWide8StackSize;
+  static const Node* nodes(const QbvhView& bvh) { return bvh.nodes8; }
+};
 
 /// Bit i set when child i's box overlaps the ray on [tnear, tfar]; entry[i] its entry distance.
 /// The exit distance, including the ray's own tfar, is scaled by kRobustFarScale: the box of
@@ -119,10 +155,9 @@ static_assert(offsetof(WideNode4, hi_x) == offsetof(WideNode4, lo_x) + 16 &&
 /// their second operand when either is NaN, so the per-axis distances go first and the ray's
 /// own (finite) tnear/tfar last: a NaN axis then constrains nothing, which is conservative.
 /// `tnear` and `tfar_scaled` are the broadcast tnear and fl(tfar · kRobustFarScale).
-template <class Isa>
-[[gnu::always_inline]] inline unsigned box_test(const TraversalRay<Isa>& r, const WideNode4& n, simd::VFloat4<Isa> tnear,
-                                                simd::VFloat4<Isa> tfar_scaled, simd::VFloat4<Isa>& entry) {
-  using VF = simd::VFloat4<Isa>;
+template <class VF, class Node>
+[[gnu::always_inline]] inline unsigned box_test(const BoxRay<VF, Node>& r, const Node& n, VF tnear, VF tfar_scaled,
+                                                VF& entry) {
   const char* base = reinterpret_cast<const char*>(&n);
   const auto plane = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
   const VF near_x = (plane(r.near_x) - r.ox) * r.ix;
@@ -251,6 +286,13 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
       row(r.off_kz + 96) - o_z, [&r, &tri] { return skipped_lanes(r, tri); }, tfar, t_out, u_out, v_out, counters);
 }
 
+/// Every cache line of a node: a WideNode4's two, a WideNode8's four.
+[[gnu::always_inline]] inline void prefetch_node(const WideNode4* n) { simd::prefetch(n); }
+[[gnu::always_inline]] inline void prefetch_node(const WideNode8* n) {
+  simd::prefetch(n);
+  simd::prefetch(reinterpret_cast<const char*>(n) + 128);
+}
+
 /// Any hit (AnyHit = true: returns at the first hit) or closest hit (children visited near to
 /// far, pruned by the best t so far; ties between triangles broken by the lower id so the
 /// answer does not depend on traversal order).
@@ -267,12 +309,17 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
 /// trace_from is the loop from the subtree `start` (a node index, or kLeafBit | first block with
 /// `start_blocks` blocks) of a valid ray: the packets (traverse_packet.hpp) finish a ray left
 /// alone in a subtree with it. `counters`: see NoCounters (null, and unused, without counters).
-template <class Isa, bool AnyHit, class Counters = NoCounters>
-[[gnu::always_inline]] inline bool trace_from(const QbvhView& bvh, const TraversalRay<Isa>& r, float tfar, Hit* best,
-                                              std::uint32_t start, std::uint32_t start_blocks,
+/// Wide: the nodes walked (Wide4, or the AVX2 kernels' Wide8), `br` the ray's box test on them
+/// (for Wide4, `r` itself); the leaves and their triangle test are the same for both.
+template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide4<Isa>>
+[[gnu::always_inline]] inline bool trace_from(const QbvhView& bvh, const TraversalRay<Isa>& r,
+                                              const BoxRay<typename Wide::VF, typename Wide::Node>& br, float tfar,
+                                              Hit* best, std::uint32_t start, std::uint32_t start_blocks,
                                               Counters* counters = nullptr) {
-  using VF = simd::VFloat4<Isa>;
-  const VF tnear_v = r.tnear;
+  using VF = typename Wide::VF;
+  using Node = typename Wide::Node;
+  const Node* const nodes = Wide::nodes(bvh);
+  const VF tnear_v = br.tnear;
   VF tfar_v = VF::broadcast(tfar * kRobustFarScale);
   bool found = false;
 
@@ -282,19 +329,19 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
     std::uint32_t blocks;
     float dist;
   };
-  Entry stack[kWideStackSize];
+  Entry stack[Wide::stack_size];
   int top = 0;
   alignas(16) float t[4], u[4], v[4];
-  alignas(16) float entry_dist[4];
+  alignas(32) float entry_dist[Wide::width];
 
   std::uint32_t cur = start;
   std::uint32_t cur_blocks = start_blocks;
   for (;;) {
     if (!(cur & kLeafBit)) {
-      const WideNode4& node = bvh.nodes[cur];
+      const Node& node = nodes[cur];
       if constexpr (Counters::enabled) ++counters->nodes;
       VF entry;
-      unsigned mask = box_test(r, node, tnear_v, tfar_v, entry);
+      unsigned mask = box_test(br, node, tnear_v, tfar_v, entry);
       if constexpr (AnyHit) {
         // Leaf children are tested first, in lane order, then inner children in reverse lane
         // order: push the inner ones, then the leaves but the first, and go on with the first.
@@ -303,7 +350,7 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
         if (!leaves && inner) {
           for (; inner & (inner - 1); inner &= inner - 1) {
             const std::uint32_t child = node.child[std::countr_zero(inner)];
-            simd::prefetch(bvh.nodes + child);
+            prefetch_node(nodes + child);
             stack[top++] = {child, 0, 0.0f};
           }
           cur = node.child[std::countr_zero(inner)];
@@ -312,7 +359,7 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
         if (leaves) {
           for (; inner; inner &= inner - 1) {
             const std::uint32_t child = node.child[std::countr_zero(inner)];
-            simd::prefetch(bvh.nodes + child);
+            prefetch_node(nodes + child);
             stack[top++] = {child, 0, 0.0f};
           }
           for (unsigned m = leaves & (leaves - 1); m; m &= ~(1u << (31 - std::countl_zero(m)))) {
@@ -341,7 +388,7 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
           for (; mask; mask &= mask - 1) {
             const int i = std::countr_zero(mask);
             const Entry x{node.child[i], node.blocks[i], entry_dist[i]};
-            if (!(x.ref & kLeafBit)) simd::prefetch(bvh.nodes + x.ref);
+            if (!(x.ref & kLeafBit)) prefetch_node(nodes + x.ref);
             int b = top++;
             for (; b > first && stack[b - 1].dist < x.dist; --b) stack[b] = stack[b - 1];
             stack[b] = x;
@@ -387,32 +434,47 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
   }
 }
 
-/// One ray from the root; `counters` as in trace_from. trace is what the timed kernels call:
-/// its signature has no counters argument, so not even a null pointer is passed per ray.
-template <class Isa, bool AnyHit, class Counters = NoCounters>
+/// A ray's BoxRay for the nodes of Wide: a Wide4 loop uses the TraversalRay itself (its base),
+/// a Wide8 loop one of its own.
+template <class Wide, class Isa, class F>
+[[gnu::always_inline]] inline bool with_box_ray(const TraversalRay<Isa>& r, const Ray& ray, F&& trace) {
+  if constexpr (std::is_same_v<typename Wide::Node, WideNode4>) {
+    return trace(static_cast<const BoxRay<typename Wide::VF, WideNode4>&>(r));
+  } else {
+    const BoxRay<typename Wide::VF, typename Wide::Node> br(ray);
+    return trace(br);
+  }
+}
+
+/// One ray from the root of Wide's nodes; `counters` as in trace_from. trace is what the timed
+/// kernels call: its signature has no counters argument, so not even a null pointer is passed
+/// per ray.
+template <class Isa, bool AnyHit, class Wide = Wide4<Isa>, class Counters = NoCounters>
 [[gnu::always_inline]] inline bool trace_from_root(const QbvhView& bvh, const Ray& ray, Hit* best,
                                                    Counters* counters = nullptr) {
-  if (!bvh.nodes) return false;
+  if (!Wide::nodes(bvh)) return false;
   const TraversalRay<Isa> r(ray, bvh.mesh_positions, bvh.mesh_vertices);
   if (!r.w.valid) return false;
-  return trace_from<Isa, AnyHit>(bvh, r, ray.tfar, best, 0, 0, counters);  // from the root
+  return with_box_ray<Wide>(r, ray, [&](const auto& br) {
+    return trace_from<Isa, AnyHit, Counters, Wide>(bvh, r, br, ray.tfar, best, 0, 0, counters);  // from the root
+  });
 }
 
-template <class Isa, bool AnyHit>
+template <class Isa, bool AnyHit, class Wide = Wide4<Isa>>
 inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
-  return trace_from_root<Isa, AnyHit>(bvh, ray, best);
+  return trace_from_root<Isa, AnyHit, Wide>(bvh, ray, best);
 }
 
-template <class Isa>
+template <class Isa, class Wide = Wide4<Isa>>
 void occluded_batch(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) out[i] = trace<Isa, true>(bvh, rays[i], nullptr) ? 1 : 0;
+  for (std::size_t i = 0; i < n; ++i) out[i] = trace<Isa, true, Wide>(bvh, rays[i], nullptr) ? 1 : 0;
 }
 
-template <class Isa>
+template <class Isa, class Wide = Wide4<Isa>>
 void intersect_batch(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n) {
   for (std::size_t i = 0; i < n; ++i) {
     Hit h;
-    if (!trace<Isa, false>(bvh, rays[i], &h)) h = Hit{};
+    if (!trace<Isa, false, Wide>(bvh, rays[i], &h)) h = Hit{};
     out[i] = h;
   }
 }
@@ -423,14 +485,14 @@ void intersect_batch(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t
 template <class Isa>
 void occluded_batch_counted(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n,
                             KernelCounts& counts) {
-  for (std::size_t i = 0; i < n; ++i) out[i] = trace_from_root<Isa, true>(bvh, rays[i], nullptr, &counts) ? 1 : 0;
+  for (std::size_t i = 0; i < n; ++i) out[i] = trace_from_root<Isa, true, Wide4<Isa>>(bvh, rays[i], nullptr, &counts) ? 1 : 0;
 }
 
 template <class Isa>
 void intersect_batch_counted(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n, KernelCounts& counts) {
   for (std::size_t i = 0; i < n; ++i) {
     Hit h;
-    if (!trace_from_root<Isa, false>(bvh, rays[i], &h, &counts)) h = Hit{};
+    if (!trace_from_root<Isa, false, Wide4<Isa>>(bvh, rays[i], &h, &counts)) h = Hit{};
     out[i] = h;
   }
 }

@@ -40,14 +40,17 @@ template <class RayT>
 inline constexpr int kAloneRays = 2;
 
 /// Traces rays[lane_ray[k]] for k < m (1 <= m <= 8; all sharing origin and skip rule) and
-/// writes their 0/1 answers to out[lane_ray[k]].
-template <class Isa, class PIsa>
+/// writes their 0/1 answers to out[lane_ray[k]]. Wide: the nodes walked (traverse.hpp), their
+/// children tested one at a time against the packet's lanes.
+template <class Isa, class PIsa, class Wide = Wide4<Isa>>
 inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uint32_t* lane_ray, unsigned m,
                             std::uint8_t* out) {
   using VF = simd::VFloat4<Isa>;
   using PF = simd::VFloat8<PIsa>;
   using TR = TraversalRay<Isa>;
+  using Node = typename Wide::Node;
   constexpr unsigned W = PF::width;
+  constexpr int kChildren = Wide::width;
   static_assert(W <= 8, "ray masks are 8 bits in the stack entries");
 
   // Per ray: the single-ray constants (watertight setup, skip rule) for the leaves, and the
@@ -72,7 +75,8 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
     if (r->w.valid) active |= 1u << k;  // an invalid ray answers 0, as trace() does
   }
   for (unsigned k = m; k < W; ++k) ix[k] = iy[k] = iz[k] = fx[k] = fy[k] = fz[k] = tn[k] = tf[k] = 1.0f;
-  if (!active || !bvh.nodes) return;
+  const Node* const nodes = Wide::nodes(bvh);
+  if (!active || !nodes) return;
 
   const Vec3f o = rays[lane_ray[0]].origin;
   const VF o_x = VF::broadcast(o.x), o_y = VF::broadcast(o.y), o_z = VF::broadcast(o.z);
@@ -85,24 +89,26 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
     std::uint32_t blocks;  // the leaf's block count
     unsigned mask;         // the rays whose slab test hit it
   };
-  Entry stack[kWideStackSize];
+  Entry stack[Wide::stack_size];
   int top = 0;
   unsigned done = 0;  // rays found occluded: they leave the packet
   std::uint32_t cur = 0, cur_blocks = 0;
   unsigned cur_mask = active;
   for (;;) {
     if (!(cur & kLeafBit)) {
-      const WideNode4& node = bvh.nodes[cur];
-      // The planes minus the origin, all four children at once; box_test's (plane - o) per ray.
-      alignas(16) float rel[6][4];
-      (VF::load(node.lo_x) - o_x).store(rel[0]);
-      (VF::load(node.hi_x) - o_x).store(rel[1]);
-      (VF::load(node.lo_y) - o_y).store(rel[2]);
-      (VF::load(node.hi_y) - o_y).store(rel[3]);
-      (VF::load(node.lo_z) - o_z).store(rel[4]);
-      (VF::load(node.hi_z) - o_z).store(rel[5]);
-      unsigned leaves = 0, inner = 0, hit[4] = {0, 0, 0, 0};
-      for (int c = 0; c < 4; ++c) {
+      const Node& node = nodes[cur];
+      // The planes minus the origin, four children at a time; box_test's (plane - o) per ray.
+      alignas(16) float rel[6][kChildren];
+      for (int h = 0; h < kChildren; h += 4) {
+        (VF::load(node.lo_x + h) - o_x).store(rel[0] + h);
+        (VF::load(node.hi_x + h) - o_x).store(rel[1] + h);
+        (VF::load(node.lo_y + h) - o_y).store(rel[2] + h);
+        (VF::load(node.hi_y + h) - o_y).store(rel[3] + h);
+        (VF::load(node.lo_z + h) - o_z).store(rel[4] + h);
+        (VF::load(node.hi_z + h) - o_z).store(rel[5] + h);
+      }
+      unsigned leaves = 0, inner = 0, hit[kChildren] = {};
+      for (int c = 0; c < kChildren; ++c) {
         if (node.child[c] == kEmptySlot) continue;  // its empty box is never hit anyway
         // box_test lane by lane: the near plane is hi where 1/dir is negative (its sign bit,
         // -0's -inf included), lo otherwise; then (plane - o) * (1/dir), and the same
@@ -125,7 +131,7 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
       // single-ray any-hit loop does (the order changes no answer, only the work).
       for (; inner; inner &= inner - 1) {
         const int c = std::countr_zero(inner);
-        simd::prefetch(bvh.nodes + node.child[c]);
+        prefetch_node(nodes + node.child[c]);
         stack[top++] = {node.child[c], 0, hit[c]};
       }
       for (; leaves; leaves &= ~(1u << (31 - std::countl_zero(leaves)))) {
@@ -187,7 +193,10 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
       if (std::popcount(cur_mask) <= kAloneRays) {
         for (unsigned lanes = cur_mask; lanes; lanes &= lanes - 1) {
           const int k = std::countr_zero(lanes);
-          if (trace_from<Isa, true>(bvh, tr[k], tr[k].w.tfar, nullptr, e.ref, e.blocks)) {
+          const bool hit = with_box_ray<Wide>(tr[k], rays[lane_ray[k]], [&](const auto& br) {
+            return trace_from<Isa, true, NoCounters, Wide>(bvh, tr[k], br, tr[k].w.tfar, nullptr, e.ref, e.blocks);
+          });
+          if (hit) {
             done |= 1u << k;
             out[lane_ray[k]] = 1;
           }
@@ -210,7 +219,7 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
 /// order ran at 1.0x the single-ray speed, in octant order 1.17x; packets cut at octant borders
 /// instead of mixing two octants: 6% more instructions). A packet of one ray goes through the
 /// single-ray kernel.
-template <class Isa, class PIsa>
+template <class Isa, class PIsa, class Wide = Wide4<Isa>>
 void occluded_from_origin_batch(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
   constexpr std::size_t W = simd::VFloat8<PIsa>::width;
   constexpr std::size_t kChunk = 64;
@@ -221,7 +230,7 @@ void occluded_from_origin_batch(const QbvhView& bvh, const Ray* rays, std::uint8
     while (end < n && end - i < kChunk && shares_origin_and_skip(rays[end], rays[i])) ++end;
     const std::size_t len = end - i;
     if (len == 1) {
-      out[i] = trace<Isa, true>(bvh, rays[i], nullptr) ? 1 : 0;
+      out[i] = trace<Isa, true, Wide>(bvh, rays[i], nullptr) ? 1 : 0;
       i = end;
       continue;
     }
@@ -237,10 +246,10 @@ void occluded_from_origin_batch(const QbvhView& bvh, const Ray* rays, std::uint8
     for (std::size_t p = 0; p < len; p += W) {
       const std::size_t m = len - p < W ? len - p : W;
       if (m == 1) {
-        out[i + order[p]] = trace<Isa, true>(bvh, rays[i + order[p]], nullptr) ? 1 : 0;
+        out[i + order[p]] = trace<Isa, true, Wide>(bvh, rays[i + order[p]], nullptr) ? 1 : 0;
         continue;
       }
-      occluded_packet<Isa, PIsa>(bvh, rays + i, order + p, unsigned(m), out + i);
+      occluded_packet<Isa, PIsa, Wide>(bvh, rays + i, order + p, unsigned(m), out + i);
     }
     i = end;
   }

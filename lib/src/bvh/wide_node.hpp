@@ -23,6 +23,20 @@ struct alignas(64) WideNode4 {
 };
 static_assert(sizeof(WideNode4) == 128);
 
+/// An 8-wide inner node, for the AVX2 single-ray kernels only: the same SoA layout with eight
+/// lanes, one __m256 slab test for all eight children. Made from the quad-BVH by widen_to_8
+/// (widen_to_8.hpp): the same leaves (child = kLeafBit | first Tri4 block of the quad-BVH's
+/// blocks, which both share), empty slots as in WideNode4.
+struct alignas(64) WideNode8 {
+  float lo_x[8], hi_x[8];  //  64 B
+  float lo_y[8], hi_y[8];  //  64 B
+  float lo_z[8], hi_z[8];  //  64 B
+  std::uint32_t child[8];  //  32 B
+  std::uint8_t blocks[8];  //   8 B
+  std::uint8_t pad[24];    //  24 B  total 256 B = four cache lines
+};
+static_assert(sizeof(WideNode8) == 256);
+
 inline constexpr std::uint32_t kLeafBit = 0x80000000u;
 inline constexpr std::uint32_t kEmptySlot = 0xFFFFFFFFu;
 
@@ -43,6 +57,7 @@ static_assert(sizeof(Tri4) == 160);
 struct QbvhView {
   const WideNode4* nodes = nullptr;   ///< nodes[0] is the root; null for an empty tree
   const Tri4* blocks = nullptr;
+  const WideNode8* nodes8 = nullptr;  ///< the AVX2 kernels' 8-wide nodes over the same blocks (else null)
   const Vec3f* mesh_positions = nullptr;  ///< the mesh's vertices: where a ray's skip_vertex is
   std::size_t mesh_vertices = 0;
 };
@@ -51,6 +66,8 @@ struct QbvhView {
 /// each wide node pops one entry and pushes at most four.
 inline constexpr int kMaxBinaryDepth = 72;
 inline constexpr int kWideStackSize = 3 * kMaxBinaryDepth + 8;
+/// The same for 8-wide nodes (at most seven pushes a node, no more levels than the quad-BVH).
+inline constexpr int kWide8StackSize = 7 * kMaxBinaryDepth + 8;
 
 /// One ISA's kernels, exported by kernels_<isa>.cpp as a plain table of function pointers.
 /// occluded_from_origin: Tracer::occluded_from_origin's answers (occluded()'s, bit for bit), as
@@ -64,10 +81,5 @@ extern const KernelTable kKernelsScalar;
 extern const KernelTable kKernelsSse41;
 extern const KernelTable kKernelsAvx2;
 
-/// The SSE4.1 single-ray kernels (kernels_sse41.cpp) as plain functions, which the AVX2 table
-/// reuses: kernels_avx2.cpp must not instantiate them itself (an AVX-encoded copy could be the
-/// one the linker keeps for the SSE path).
-void occluded_sse41(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n);
-void intersect_sse41(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n);
 
 }  // namespace quadvis::bvh

@@ -28,6 +28,15 @@ struct VFloat8<Scalar> {
     for (int i = 0; i < 8; ++i) r.v[i] = x;
     return r;
   }
+  void store(float* p) const {  // 32-byte aligned
+    for (int i = 0; i < 8; ++i) p[i] = v[i];
+  }
+  /// Bit i set when p[i] has its top bit set (a leaf reference, wide_node.hpp).
+  static unsigned sign_mask(const std::uint32_t* p) {  // 32-byte aligned
+    unsigned m = 0;
+    for (int i = 0; i < 8; ++i) m |= (p[i] >> 31) << i;
+    return m;
+  }
   friend VFloat8 operator-(VFloat8 a, VFloat8 b) {
     for (int i = 0; i < 8; ++i) a.v[i] = a.v[i] - b.v[i];
     return a;

@@ -14,6 +14,10 @@ struct VFloat8<Avx2> {
   __m256 m;
   static VFloat8 load(const float* p) { return {_mm256_load_ps(p)}; }  // 32-byte aligned
   static VFloat8 broadcast(float x) { return {_mm256_set1_ps(x)}; }
+  void store(float* p) const { _mm256_store_ps(p, m); }  // 32-byte aligned
+  static unsigned sign_mask(const std::uint32_t* p) {    // 32-byte aligned
+    return unsigned(_mm256_movemask_ps(_mm256_load_ps(reinterpret_cast<const float*>(p))));
+  }
   friend VFloat8 operator-(VFloat8 a, VFloat8 b) { return {_mm256_sub_ps(a.m, b.m)}; }
   friend VFloat8 operator*(VFloat8 a, VFloat8 b) { return {_mm256_mul_ps(a.m, b.m)}; }
   // vminps/vmaxps return their second operand when either is NaN (as the Scalar reference).

@@ -1,0 +1,252 @@
+// The AVX2 kernels' 8-wide nodes (bvh/widen_to_8.hpp): on hand-built quad-BVHs the greedy choice
+// is checked slot by slot; on built trees every leaf slot of the quad-BVH (block, block count, box)
+// is there once and nothing else is; and every kernel path answers as brute force on a deep,
+// unbalanced tree, where the stacks hold the most.
+#include "bvh/build_binned_sah.hpp"
+#include "bvh/collapse_to_wide.hpp"
+#include "bvh/primitives.hpp"
+#include "bvh/widen_to_8.hpp"
+#include "support/brute_force.hpp"
+#include "support/meshes.hpp"
+#include "support/rays.hpp"
+
+#include <quadvis/bvh.hpp>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <map>
+#include <tuple>
+#include <vector>
+
+namespace quadvis {
+namespace {
+
+using bvh::kEmptySlot;
+using bvh::kLeafBit;
+using bvh::WideNode4;
+using bvh::WideNode8;
+
+/// A cube of side `side` with its low corner at (x, 0, 0): half area 3 side².
+struct Kid {
+  float x, side;
+  std::uint32_t child;  // a node index, or kLeafBit | block
+};
+
+WideNode4 node4(const std::vector<Kid>& kids) {
+  WideNode4 n{};
+  for (int i = 0; i < 4; ++i) {
+    n.lo_x[i] = n.lo_y[i] = n.lo_z[i] = INFINITY;
+    n.hi_x[i] = n.hi_y[i] = n.hi_z[i] = -INFINITY;
+    n.child[i] = kEmptySlot;
+  }
+  for (std::size_t i = 0; i < kids.size(); ++i) {
+    n.lo_x[i] = kids[i].x, n.lo_y[i] = 0, n.lo_z[i] = 0;
+    n.hi_x[i] = kids[i].x + kids[i].side, n.hi_y[i] = kids[i].side, n.hi_z[i] = kids[i].side;
+    n.child[i] = kids[i].child;
+    n.blocks[i] = (kids[i].child & kLeafBit) ? 1 : 0;
+  }
+  return n;
+}
+
+/// n leaf children of blocks first, first + 1, …, small cubes side by side from x.
+std::vector<Kid> leaves(int n, std::uint32_t first, float x) {
+  std::vector<Kid> k;
+  for (int i = 0; i < n; ++i) k.push_back({x + float(i), 0.5f, kLeafBit | (first + std::uint32_t(i))});
+  return k;
+}
+
+/// Slot i of an 8-wide node: its child reference and the low x of its box.
+void expect_slot(const WideNode8& n, int i, std::uint32_t child, float lo_x) {
+  EXPECT_EQ(n.child[i], child) << "slot " << i;
+  EXPECT_EQ(n.lo_x[i], lo_x) << "slot " << i;
+  EXPECT_EQ(n.blocks[i], (child & kLeafBit) ? 1 : 0) << "slot " << i;
+}
+
+void expect_empty_from(const WideNode8& n, int first) {
+  for (int i = first; i < 8; ++i) {
+    EXPECT_EQ(n.child[i], kEmptySlot) << "slot " << i;
+    EXPECT_EQ(n.blocks[i], 0) << "slot " << i;
+    EXPECT_EQ(n.lo_x[i], INFINITY) << "slot " << i;
+    EXPECT_EQ(n.hi_z[i], -INFINITY) << "slot " << i;
+  }
+}
+
+TEST(WidenTo8, OpensTheLargestInnerChildrenWhileTheirChildrenFitInPlaceOfThem) {
+  // Root: inner children C, A, D, B (A largest, then B, C, D), three leaves each. A opens
+  // (4 - 1 + 3 = 6 slots), then B (8); C would make 10. A's leaves take A's slot, B's leaves B's.
+  const std::vector<WideNode4> tree{
+      node4({{20, 2, 3}, {0, 4, 1}, {30, 1, 4}, {10, 3, 2}}),
+      node4(leaves(3, 0, 100)), node4(leaves(3, 3, 200)), node4(leaves(3, 6, 300)), node4(leaves(3, 9, 400))};
+  const bvh::BigVector<WideNode8> w = bvh::widen_to_8(tree);
+  ASSERT_EQ(w.size(), 3u);  // the root, C, D: depth first
+  expect_slot(w[0], 0, 1, 20);
+  for (int i = 0; i < 3; ++i) expect_slot(w[0], 1 + i, kLeafBit | std::uint32_t(i), 100 + float(i));
+  expect_slot(w[0], 4, 2, 30);
+  for (int i = 0; i < 3; ++i) expect_slot(w[0], 5 + i, kLeafBit | std::uint32_t(3 + i), 200 + float(i));
+  EXPECT_EQ(w[0].hi_x[0], 22);  // C's box, as the quad-BVH had it
+  for (int c = 1; c <= 2; ++c) {
+    const std::uint32_t first = c == 1 ? 6 : 9;
+    for (int i = 0; i < 3; ++i) expect_slot(w[c], i, kLeafBit | (first + std::uint32_t(i)), (c == 1 ? 300 : 400) + float(i));
+    expect_empty_from(w[c], 3);
+  }
+}
+
+TEST(WidenTo8, OpensASmallerChildWhenTheLargestNoLongerFits) {
+  // Root: B (four leaves), a leaf, A (four leaves, largest), C (two leaves). A opens (7 slots);
+  // B would make 10, so C, smaller, opens (8); B stays a node of its own.
+  const std::vector<WideNode4> tree{node4({{10, 3, 2}, {30, 1, kLeafBit | 10}, {0, 4, 1}, {20, 2, 3}}),
+                                    node4(leaves(4, 0, 100)), node4(leaves(4, 4, 200)), node4(leaves(2, 8, 300))};
+  const bvh::BigVector<WideNode8> w = bvh::widen_to_8(tree);
+  ASSERT_EQ(w.size(), 2u);
+  expect_slot(w[0], 0, 1, 10);  // B, as node 1
+  expect_slot(w[0], 1, kLeafBit | 10, 30);
+  for (int i = 0; i < 4; ++i) expect_slot(w[0], 2 + i, kLeafBit | std::uint32_t(i), 100 + float(i));
+  expect_slot(w[0], 6, kLeafBit | 8, 300);
+  expect_slot(w[0], 7, kLeafBit | 9, 301);
+  for (int i = 0; i < 4; ++i) expect_slot(w[1], i, kLeafBit | (4 + std::uint32_t(i)), 200 + float(i));
+  expect_empty_from(w[1], 4);
+}
+
+TEST(WidenTo8, ATreeThatIsOneLeafAndAnEmptyTree) {
+  const std::vector<WideNode4> one{node4({{0, 1, kLeafBit | 0}})};
+  const bvh::BigVector<WideNode8> w = bvh::widen_to_8(one);
+  ASSERT_EQ(w.size(), 1u);
+  expect_slot(w[0], 0, kLeafBit | 0, 0);
+  expect_empty_from(w[0], 1);
+  EXPECT_TRUE(bvh::widen_to_8({}).empty());
+}
+
+/// A slot's box and what it refers to, to compare the two trees' slots as multisets.
+using SlotKey = std::tuple<std::uint32_t, int, std::array<float, 6>>;  // leaf ref (or 0), blocks, box
+
+template <class Node, int W>
+void collect(const Node* nodes, std::uint32_t index, std::size_t depth, std::multimap<int, SlotKey>& leaf_slots,
+             std::vector<std::array<float, 6>>& inner_boxes, std::size_t& max_depth, std::size_t& visited) {
+  ++visited;
+  const Node& n = nodes[index];
+  bool empty_seen = false;
+  for (int i = 0; i < W; ++i) {
+    if (n.child[i] == kEmptySlot) {
+      empty_seen = true;
+      EXPECT_EQ(n.blocks[i], 0);
+      EXPECT_EQ(n.lo_y[i], INFINITY);
+      EXPECT_EQ(n.hi_y[i], -INFINITY);
+      continue;
+    }
+    EXPECT_FALSE(empty_seen) << "node " << index << ": slot " << i << " after an empty one";
+    const std::array<float, 6> box{n.lo_x[i], n.lo_y[i], n.lo_z[i], n.hi_x[i], n.hi_y[i], n.hi_z[i]};
+    if (n.child[i] & kLeafBit) {
+      leaf_slots.insert({0, SlotKey{n.child[i], n.blocks[i], box}});
+      max_depth = std::max(max_depth, depth + 1);
+    } else {
+      EXPECT_EQ(n.blocks[i], 0);
+      inner_boxes.push_back(box);
+      collect<Node, W>(nodes, n.child[i], depth + 1, leaf_slots, inner_boxes, max_depth, visited);
+    }
+  }
+}
+
+TEST(WidenTo8, KeepsEveryLeafSlotOfTheQuadBvhOnceWithItsBoxAndUsesFewerNodes) {
+  for (const unsigned leaf : {1u, 4u, 16u}) {
+    SCOPED_TRACE(leaf);
+    const Mesh mesh = test::random_soup(6000, 3);
+    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const bvh::BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, 4);
+    const bvh::WideBvh4 tree = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+    const bvh::BigVector<WideNode8> w = bvh::widen_to_8(tree.nodes);
+
+    std::multimap<int, SlotKey> leaves4, leaves8;
+    std::vector<std::array<float, 6>> inner4, inner8;
+    std::size_t depth4 = 0, depth8 = 0, visited4 = 0, visited8 = 0;
+    collect<WideNode4, 4>(tree.nodes.data(), 0, 0, leaves4, inner4, depth4, visited4);
+    collect<WideNode8, 8>(w.data(), 0, 0, leaves8, inner8, depth8, visited8);
+    EXPECT_EQ(visited8, w.size()) << "every 8-wide node is reached once";
+    std::vector<SlotKey> l4, l8;
+    for (const auto& [k, v] : leaves4) l4.push_back(v);
+    for (const auto& [k, v] : leaves8) l8.push_back(v);
+    std::sort(l4.begin(), l4.end());
+    std::sort(l8.begin(), l8.end());
+    EXPECT_EQ(l8, l4) << "the same leaf slots: blocks, block counts, boxes";
+    // Each 8-wide inner child is a 4-wide node that was not opened, in its parent's box.
+    std::sort(inner4.begin(), inner4.end());
+    std::sort(inner8.begin(), inner8.end());
+    EXPECT_TRUE(std::includes(inner4.begin(), inner4.end(), inner8.begin(), inner8.end()));
+    EXPECT_LE(depth8, depth4);
+    EXPECT_LT(double(w.size()), 0.7 * double(tree.nodes.size())) << "widening should open most nodes";
+  }
+}
+
+TEST(WidenTo8, QbvhOnAvx2HoldsTheEightWideNodesAndCountsTheirBytes) {
+  const Mesh mesh = test::random_soup(2000, 8);
+  const auto sse = Qbvh::build(mesh, {}, Isa::scalar);
+  EXPECT_EQ(sse->stats().wide8_node_bytes, 0u);
+  EXPECT_EQ(sse->stats().tracer_bytes(), sse->stats().node_bytes + sse->stats().triangle_bytes);
+  const std::vector<Isa> isas = available_isas();
+  if (std::find(isas.begin(), isas.end(), Isa::avx2) == isas.end()) GTEST_SKIP() << "this CPU has no AVX2";
+  const auto avx = Qbvh::build(mesh, {}, Isa::avx2);
+  const bvh::Primitives p = bvh::gather_primitives(mesh);
+  const bvh::BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);  // as Qbvh::build
+  const bvh::WideBvh4 tree = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+  EXPECT_EQ(avx->stats().wide8_node_bytes, bvh::widen_to_8(tree.nodes).size() * sizeof(WideNode8));
+  EXPECT_EQ(avx->stats().node_bytes, sse->stats().node_bytes);
+  EXPECT_GT(avx->stats().bytes_per_triangle(), sse->stats().bytes_per_triangle());
+  EXPECT_EQ(avx->stats().tracer_bytes(),
+            avx->stats().node_bytes + avx->stats().wide8_node_bytes + avx->stats().triangle_bytes);
+}
+
+TEST(WidenTo8, EveryKernelPathMatchesBruteForceOnADeepUnbalancedTree) {
+  // Triangles at 2^-i along x, each half as wide as the one before and all as tall in y (so their
+  // float areas stay nonzero): the SAH peels a few a level; rays along the series meet nearly every box on the way: the deepest paths and the most
+  // children pushed at each level.
+  std::vector<Vec3f> pos;
+  std::vector<Triangle> tris;
+  for (int i = 0; i < 120; ++i) {
+    const float x = std::ldexp(1.0f, -i), s = 0.25f * x;
+    const std::uint32_t v = std::uint32_t(pos.size());
+    pos.insert(pos.end(), {{x, 0, 0}, {x + s, 1, 0}, {x, 1, s}});
+    tris.push_back({v, v + 1, v + 2});
+  }
+  const Mesh mesh = test::make_mesh(pos, tris);
+  std::vector<Ray> rays;
+  for (int i = 0; i < 400; ++i) {
+    Ray r;
+    const float x = std::ldexp(1.0f, -(i % 120)) * 1.03f;
+    r.origin = {2.0f, 0.5f + 0.001f * float(i), 0.1f * x};
+    r.dir = {-1.0f, -0.001f * float(i % 7), 0.0005f * float(i % 5)};
+    rays.push_back(r);
+    r.origin = {0, 0.25f + 0.001f * float(i), 0.05f * x};
+    r.dir = {1.0f, 0.01f * float(i % 3), 0.0002f};
+    rays.push_back(r);
+  }
+  const test::BruteForceTracer brute(mesh);
+  std::vector<std::uint8_t> occ_ref(rays.size());
+  std::vector<Hit> hit_ref(rays.size());
+  brute.occluded(rays, occ_ref);
+  brute.intersect(rays, hit_ref);
+  ASSERT_GT(std::count(occ_ref.begin(), occ_ref.end(), 1), 100);
+  for (const unsigned leaf : {1u, 4u}) {
+    for (const Isa isa : available_isas()) {
+      SCOPED_TRACE(isa_name(isa));
+      const auto q = Qbvh::build(mesh, {leaf, 16}, isa);
+      ASSERT_EQ(q->stats().triangles, 120u);
+      ASSERT_GE(q->stats().max_leaf_depth, 10u) << "a deep tree (a balanced one over 120 triangles: 4)";
+      std::vector<std::uint8_t> occ(rays.size()), from_origin(rays.size());
+      std::vector<Hit> hit(rays.size());
+      q->occluded(rays, occ);
+      q->occluded_from_origin(rays, from_origin);
+      q->intersect(rays, hit);
+      for (std::size_t i = 0; i < rays.size(); ++i) {
+        ASSERT_EQ(occ[i], occ_ref[i]) << "ray " << i;
+        ASSERT_EQ(from_origin[i], occ_ref[i]) << "ray " << i;
+        ASSERT_EQ(hit[i].triangle, hit_ref[i].triangle) << "ray " << i;
+        ASSERT_EQ(hit[i].t, hit_ref[i].t) << "ray " << i;
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace quadvis
