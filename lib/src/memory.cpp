@@ -38,9 +38,11 @@ u64 with_overhead(double bytes) { return u64(bytes * 1.10) + (u64(8) << 20); }
 /// The peak is the larger of the two phases (with the records: 44 + 48 + 38.4 + 4 = 134.4).
 /// On avx2, the tree then gets its 8-wide nodes (bvh/widen_to_8.cpp), made after the primitives
 /// and the binary tree are freed, so within that peak: 256-byte nodes, about half as many as the
-/// 4-wide ones (16.7–17.2 B/T measured, counted as 20; reserved: one per 4-wide node, 2 × 16.6).
+/// 4-wide ones (16.7–18.4 B/T measured, counted as 20; reserved: one per 4-wide node, 2 × 16.6).
+/// A built tree then lets its 4-wide nodes go (16.1–16.6 B/T, counted as 15 here, so that
+/// replacing them costs 20 − 15 = 5); a tree loaded from a file keeps them in the mapping.
 constexpr double kQbvhTree = 62, kQbvhTreeReserved = 79;
-constexpr double kQbvhWide8 = 20, kQbvhWide8Reserved = 34;
+constexpr double kQbvhWide8 = 20, kQbvhWide8Reserved = 34, kQbvhNodes4 = 15;
 constexpr double kQbvhRecordsPhase = 44 + 48 + 38.4 + 4;
 constexpr double kQbvhBuildResident = std::max(kQbvhRecordsPhase, 44 + 4 + 38.4 + 19.2 + kQbvhTree);
 constexpr double kQbvhBuildVirtual = std::max(kQbvhRecordsPhase, 44 + 4 + 38.4 + 64 + kQbvhTreeReserved);
@@ -110,7 +112,10 @@ MemoryEstimate estimate_job_memory(const MeshCounts& c, const JobTrees& trees, u
   for (unsigned k = 0; k < trees.qbvh_built; ++k)
     add(kQbvhTree * T, kQbvhBuildResident * T, kQbvhTreeReserved * T, kQbvhBuildVirtual * T);
   if (trees.qbvh_mapped) add(kQbvhTree * T, kQbvhTree * T, kQbvhTree * T, kQbvhTree * T);  // the .qbvh file, mapped
-  for (unsigned k = 0; k < trees.qbvh_wide8; ++k) add(kQbvhWide8 * T, kQbvhWide8 * T, kQbvhWide8Reserved * T, kQbvhWide8Reserved * T);
+  for (unsigned k = 0; k < trees.qbvh_wide8; ++k) {
+    const double wide8 = (trees.qbvh_mapped ? kQbvhWide8 : kQbvhWide8 - kQbvhNodes4) * T;
+    add(wide8, wide8, kQbvhWide8Reserved * T, kQbvhWide8Reserved * T);
+  }
   for (unsigned k = 0; k < trees.bvh2; ++k)
     add(kBvh2Tree * T, kBvh2BuildResident * T, kBvh2Tree * T, kBvh2BuildVirtual * T);
   if (trees.cgal) add(kCgalTree * T, kCgalTree * T, kCgalTree * T, kCgalTree * T);

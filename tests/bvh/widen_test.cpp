@@ -8,16 +8,24 @@
 #include "bvh/widen_to_8.hpp"
 #include "support/brute_force.hpp"
 #include "support/meshes.hpp"
+#include "support/real_meshes.hpp"
 #include "support/rays.hpp"
+#include "support/run.hpp"
 
 #include <quadvis/bvh.hpp>
+#include <quadvis/bvh_file.hpp>
+#include <quadvis/io.hpp>
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
 #include <map>
+#include <string>
 #include <tuple>
 #include <vector>
 
@@ -179,22 +187,78 @@ TEST(WidenTo8, KeepsEveryLeafSlotOfTheQuadBvhOnceWithItsBoxAndUsesFewerNodes) {
   }
 }
 
-TEST(WidenTo8, QbvhOnAvx2HoldsTheEightWideNodesAndCountsTheirBytes) {
+std::string file_bytes(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+/// The quad-BVH of `mesh` as Qbvh::build makes it.
+bvh::WideBvh4 quad_bvh(const Mesh& mesh, const BuildOptions& options = {}) {
+  const bvh::Primitives p = bvh::gather_primitives(mesh);
+  const bvh::BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, options, 4);
+  return bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+}
+
+TEST(WidenTo8, NarrowingGivesTheQuadBvhBackBitForBit) {
+  std::vector<Mesh> meshes;
+  for (const std::size_t n : {1ul, 2ul, 5ul, 37ul, 700ul, 9000ul}) meshes.push_back(test::random_soup(n, n + 1));
+  meshes.push_back(test::seam_scene(12).mesh);
+  int nested = 0;  // 8-wide nodes in which a child of an opened child was opened too
+  for (const Mesh& mesh : meshes)
+    for (const unsigned leaf : {1u, 4u, 7u, 16u}) {
+      SCOPED_TRACE(::testing::Message() << mesh.triangles.size() << " triangles, leaf size " << leaf);
+      const bvh::WideBvh4 tree = quad_bvh(mesh, {leaf, 16});
+      const bvh::BigVector<WideNode8> w = bvh::widen_to_8(tree.nodes);
+      for (const WideNode8& n : w)
+        for (int k = 1; k < 8; ++k) nested += n.treelet_parent[k] != 0;
+      const bvh::BigVector<WideNode4> back = bvh::narrow_to_4(w);
+      ASSERT_EQ(back.size(), tree.nodes.size());
+      for (std::size_t i = 0; i < back.size(); ++i)
+        ASSERT_EQ(std::memcmp(&back[i], &tree.nodes[i], sizeof(WideNode4)), 0) << "node " << i;
+    }
+  EXPECT_GT(nested, 0) << "the round trip should also cover opened grandchildren";
+}
+
+TEST(WidenTo8, NarrowingGivesTheQuadBvhBackBitForBitOnARealMesh) {
+  QUADVIS_REQUIRE_REAL_MESH(path, "armadillo.off");
+  const Mesh mesh = io::read_mesh(path);
+  const bvh::WideBvh4 tree = quad_bvh(mesh);
+  const bvh::BigVector<WideNode4> back = bvh::narrow_to_4(bvh::widen_to_8(tree.nodes));
+  ASSERT_EQ(back.size(), tree.nodes.size());
+  EXPECT_EQ(std::memcmp(back.data(), tree.nodes.data(), back.size() * sizeof(WideNode4)), 0);
+}
+
+TEST(WidenTo8, QbvhBuiltOnAvx2HoldsOnlyTheEightWideNodesAndSavesAndCountsAsTheQuadBvh) {
   const Mesh mesh = test::random_soup(2000, 8);
-  const auto sse = Qbvh::build(mesh, {}, Isa::scalar);
+  const auto sse = Qbvh::build(mesh, {}, Isa::sse41);
   EXPECT_EQ(sse->stats().wide8_node_bytes, 0u);
+  EXPECT_TRUE(sse->stats().holds_nodes);
   EXPECT_EQ(sse->stats().tracer_bytes(), sse->stats().node_bytes + sse->stats().triangle_bytes);
   const std::vector<Isa> isas = available_isas();
   if (std::find(isas.begin(), isas.end(), Isa::avx2) == isas.end()) GTEST_SKIP() << "this CPU has no AVX2";
   const auto avx = Qbvh::build(mesh, {}, Isa::avx2);
-  const bvh::Primitives p = bvh::gather_primitives(mesh);
-  const bvh::BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);  // as Qbvh::build
-  const bvh::WideBvh4 tree = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
-  EXPECT_EQ(avx->stats().wide8_node_bytes, bvh::widen_to_8(tree.nodes).size() * sizeof(WideNode8));
-  EXPECT_EQ(avx->stats().node_bytes, sse->stats().node_bytes);
-  EXPECT_GT(avx->stats().bytes_per_triangle(), sse->stats().bytes_per_triangle());
-  EXPECT_EQ(avx->stats().tracer_bytes(),
-            avx->stats().node_bytes + avx->stats().wide8_node_bytes + avx->stats().triangle_bytes);
+  EXPECT_EQ(avx->stats().wide8_node_bytes, bvh::widen_to_8(quad_bvh(mesh).nodes).size() * sizeof(WideNode8));
+  EXPECT_EQ(avx->stats().node_bytes, sse->stats().node_bytes);  // the quad-BVH's shape, as on sse41
+  EXPECT_EQ(avx->stats().sah_cost, sse->stats().sah_cost);
+  EXPECT_FALSE(avx->stats().holds_nodes);
+  EXPECT_EQ(avx->stats().tracer_bytes(), avx->stats().wide8_node_bytes + avx->stats().triangle_bytes);
+
+  // Saved, it is the same file as the sse41 tree's; counted, the same work.
+  const test::TempDir dir;
+  save_qbvh(*sse, dir / "sse.qbvh");
+  save_qbvh(*avx, dir / "avx.qbvh");
+  EXPECT_EQ(file_bytes(dir / "avx.qbvh"), file_bytes(dir / "sse.qbvh"));
+  const std::vector<Ray> rays = test::random_rays(mesh, 3000, 4);
+  std::vector<std::uint8_t> a(rays.size()), b(rays.size());
+  std::vector<Hit> ha(rays.size()), hb(rays.size());
+  const TraversalCounts ca = avx->count_occluded(rays, a), cb = sse->count_occluded(rays, b);
+  EXPECT_EQ(a, b);
+  EXPECT_EQ(ca.nodes, cb.nodes);
+  EXPECT_EQ(ca.blocks, cb.blocks);
+  const TraversalCounts ia = avx->count_intersect(rays, ha), ib = sse->count_intersect(rays, hb);
+  EXPECT_EQ(ia.nodes, ib.nodes);
+  EXPECT_EQ(ia.hits, ib.hits);
+  EXPECT_GT(ib.hits, 100u);
 }
 
 TEST(WidenTo8, EveryKernelPathMatchesBruteForceOnADeepUnbalancedTree) {

@@ -265,8 +265,10 @@ TEST(CliBytesPerTriangle, InfoReportsTheMeshsBytesAndBothTreesBytesPerTriangleWi
   EXPECT_EQ(j["mesh_bytes"].get<std::uint64_t>(), kTorusMeshBytes);
   for (const char* tree : {"qbvh", "bvh2"}) {
     const auto& s = j["bvh"][tree];
-    const double tree_only = double(s["node_bytes"].get<std::uint64_t>() + s["wide8_node_bytes"].get<std::uint64_t>() +
-                                    s["triangle_bytes"].get<std::uint64_t>());
+    // The nodes it holds (a quad-BVH built on avx2 holds its 8-wide nodes instead of its 4-wide).
+    const double nodes = double(s["holds_nodes"].get<bool>() ? s["node_bytes"].get<std::uint64_t>() : 0) +
+                         double(s["wide8_node_bytes"].get<std::uint64_t>());
+    const double tree_only = nodes + double(s["triangle_bytes"].get<std::uint64_t>());
     EXPECT_DOUBLE_EQ(s["bytes_per_triangle_with_mesh"].get<double>(), (tree_only + double(kTorusMeshBytes)) / 4096.0) << tree;
     EXPECT_GT(s["bytes_per_triangle_with_mesh"].get<double>(), s["bytes_per_triangle"].get<double>() + 30) << tree;
   }

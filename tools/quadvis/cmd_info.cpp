@@ -39,6 +39,7 @@ nlohmann::json stats_json(const BvhStats& s, double with_mesh = -1) {
           {"sah_cost", s.sah_cost},
           {"node_bytes", s.node_bytes},
           {"wide8_node_bytes", s.wide8_node_bytes},
+          {"holds_nodes", s.holds_nodes},
           {"triangle_bytes", s.triangle_bytes},
           {"bytes_per_triangle", s.bytes_per_triangle()}};
   if (with_mesh >= 0) j["bytes_per_triangle_with_mesh"] = with_mesh;
@@ -183,8 +184,8 @@ int run_info(const InfoOptions& opt) {
   fmt::print("  (bytes per triangle: nodes and triangle blocks, per triangle in the tree; with mesh: those and the\n"
              "   mesh's positions, triangles, triangle-to-polygon map, polygons and normals, per mesh triangle)\n");
   if (q.wide8_node_bytes)
-    fmt::print("  (8-wide node bytes: the avx2 kernels' nodes, made from the 4-wide ones at build or load; QUADVIS_ISA=sse41\n"
-               "   traces without them)\n");
+    fmt::print("  (8-wide node bytes: the avx2 kernels' nodes, made from the 4-wide ones; a built tree then lets those go,\n"
+               "   a loaded one keeps them in its file's mapping; bytes per triangle counts the nodes held)\n");
   if (!opt.bvh.empty()) fmt::print("  (qbvh loaded from {})\n", opt.bvh);
   return 0;
 }

@@ -47,14 +47,16 @@ struct BvhStats {
   double mean_leaf_depth = 0;
   double mean_leaf_size = 0;      ///< triangles per leaf
   double sah_cost = 0;            ///< SAH with traversal cost 1 per node visit, 1 per triangle test
-  std::size_t node_bytes = 0;       ///< the quad-BVH's 4-wide nodes
+  std::size_t node_bytes = 0;       ///< the tree's nodes (Qbvh: its 4-wide nodes, what a .qbvh holds)
   std::size_t triangle_bytes = 0;
-  /// Qbvh on avx2: the 8-wide nodes its single-ray kernels walk, made from the 4-wide ones at
-  /// build or load (0 on the other paths, and for Bvh2). Held beside the 4-wide nodes, which the
-  /// packets, count_occluded and save use.
+  /// Qbvh on avx2: the 8-wide nodes its kernels walk, made from the 4-wide ones at build or load
+  /// (0 on the other paths, and for Bvh2).
   std::size_t wide8_node_bytes = 0;
-  /// What the tracer holds to trace: every node array and the triangle blocks.
-  std::size_t tracer_bytes() const { return node_bytes + wide8_node_bytes + triangle_bytes; }
+  /// Whether the tracer keeps the node_bytes: false for a Qbvh built on avx2, which lets its 4-wide
+  /// nodes go once the 8-wide ones are made (and makes them back from those to save or count).
+  bool holds_nodes = true;
+  /// What the tracer holds to trace: the nodes it keeps and the triangle blocks.
+  std::size_t tracer_bytes() const { return (holds_nodes ? node_bytes : 0) + wide8_node_bytes + triangle_bytes; }
   /// tracer_bytes per triangle in the tree.
   double bytes_per_triangle() const { return triangles ? double(tracer_bytes()) / double(triangles) : 0.0; }
 };

@@ -37,7 +37,8 @@ struct MeshCounts {
 struct JobTrees {
   unsigned qbvh_built = 1;     ///< quad-BVHs built (bench: one per kernel path)
   bool qbvh_mapped = false;    ///< a quad-BVH loaded from a .qbvh file (memory-mapped) instead
-  /// Of the quad-BVHs above, those that trace on avx2 (Isa): they also hold 8-wide nodes.
+  /// Of the quad-BVHs above, those that trace on avx2 (Isa): they hold 8-wide nodes (a built one
+  /// instead of its 4-wide nodes, a mapped one beside them).
   unsigned qbvh_wide8 = 0;
   unsigned bvh2 = 0;           ///< binary BVHs built (info, bench)
   bool cgal = false;           ///< CGAL's AABB_tree (bench)

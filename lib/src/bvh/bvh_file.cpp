@@ -606,7 +606,8 @@ void write_qbvh_file(const Qbvh& bvh, const fs::path& file, const std::string& n
   const Qbvh::Impl& q = QbvhAccess::impl(bvh);
   const std::span<const Vec3f> positions(q.view.mesh_positions, q.view.mesh_vertices);
   const std::span<const Triangle> triangles(q.mesh_triangles, q.mesh_triangle_count);
-  const std::span<const WideNode4> nodes = q.nodes();
+  const FourWideNodes four = four_wide(q);
+  const std::span<const WideNode4> nodes = four.nodes;
   const std::span<const Tri4> blocks = q.blocks();
 
   Header h{};

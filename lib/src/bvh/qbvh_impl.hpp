@@ -32,6 +32,7 @@ struct Qbvh::Impl {
   Isa isa = Isa::scalar;
   BvhStats stats;
 
+  /// The 4-wide nodes it holds: empty for a tree built on avx2 (see four_wide).
   std::span<const bvh::WideNode4> nodes() const { return {view.nodes, node_count}; }
   std::span<const bvh::Tri4> blocks() const { return {view.blocks, block_count}; }
 };
@@ -54,6 +55,12 @@ const KernelTable& kernels_for(Isa isa);
 /// Makes `q` (its view over nodes and blocks set) trace with `isa`: its kernels, and for avx2 the
 /// 8-wide nodes widened from its 4-wide ones (q.nodes8, view.nodes8).
 void set_isa(Qbvh::Impl& q, Isa isa);
+/// A tree's 4-wide nodes: those it holds, or (a tree built on avx2) made back from its 8-wide ones.
+struct FourWideNodes {
+  BigVector<WideNode4> made;
+  std::span<const WideNode4> nodes;
+};
+FourWideNodes four_wide(const Qbvh::Impl& q);
 
 /// xxHash64 (Yann Collet; the algorithm of its XXH64 spec), streaming: update() any number of
 /// times, digest() at the end. The checksum and mesh fingerprint of .qbvh files (bvh_file.hpp).

@@ -75,6 +75,17 @@ void bvh::set_isa(Qbvh::Impl& q, Isa isa) {
   q.view.nodes8 = q.nodes8.empty() ? nullptr : q.nodes8.data();
 }
 
+bvh::FourWideNodes bvh::four_wide(const Qbvh::Impl& q) {
+  bvh::FourWideNodes f;
+  if (q.view.nodes || q.nodes8.empty()) {
+    f.nodes = q.nodes();
+  } else {
+    f.made = bvh::narrow_to_4(q.nodes8);
+    f.nodes = f.made;
+  }
+  return f;
+}
+
 Qbvh::Qbvh(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Qbvh::~Qbvh() = default;
 
@@ -102,6 +113,12 @@ std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options,
   impl->stats = bvh::wide_stats(impl->nodes(), impl->block_count, triangles);
   impl->stats.wide8_node_bytes = impl->nodes8.size() * sizeof(bvh::WideNode8);
   impl->stats.build_ms = ms;
+  if (!impl->nodes8.empty()) {  // the avx2 kernels walk the 8-wide nodes only: the 4-wide ones go
+    impl->tree.nodes = {};
+    impl->view.nodes = nullptr;
+    impl->node_count = 0;
+    impl->stats.holds_nodes = false;
+  }
   return std::unique_ptr<Qbvh>(new Qbvh(std::move(impl)));
 }
 
@@ -135,14 +152,20 @@ void count_intersect_sse41(const QbvhView& bvh, const Ray* rays, Hit* out, std::
 TraversalCounts Qbvh::count_occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const {
   if (out.size() != rays.size()) throw std::invalid_argument("count_occluded: output size differs from ray count");
   TraversalCounts counts;
-  bvh::count_occluded_sse41(impl_->view, rays.data(), out.data(), rays.size(), counts);
+  const bvh::FourWideNodes four = bvh::four_wide(*impl_);
+  bvh::QbvhView view = impl_->view;
+  view.nodes = four.nodes.empty() ? nullptr : four.nodes.data();
+  bvh::count_occluded_sse41(view, rays.data(), out.data(), rays.size(), counts);
   return counts;
 }
 
 TraversalCounts Qbvh::count_intersect(std::span<const Ray> rays, std::span<Hit> out) const {
   if (out.size() != rays.size()) throw std::invalid_argument("count_intersect: output size differs from ray count");
   TraversalCounts counts;
-  bvh::count_intersect_sse41(impl_->view, rays.data(), out.data(), rays.size(), counts);
+  const bvh::FourWideNodes four = bvh::four_wide(*impl_);
+  bvh::QbvhView view = impl_->view;
+  view.nodes = four.nodes.empty() ? nullptr : four.nodes.data();
+  bvh::count_intersect_sse41(view, rays.data(), out.data(), rays.size(), counts);
   return counts;
 }
 

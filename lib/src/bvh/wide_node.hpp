@@ -23,17 +23,23 @@ struct alignas(64) WideNode4 {
 };
 static_assert(sizeof(WideNode4) == 128);
 
-/// An 8-wide inner node, for the AVX2 single-ray kernels only: the same SoA layout with eight
-/// lanes, one __m256 slab test for all eight children. Made from the quad-BVH by widen_to_8
+/// An 8-wide inner node, for the AVX2 kernels only: the same SoA layout with eight lanes, one
+/// __m256 slab test for all eight children. Made from the quad-BVH by widen_to_8
 /// (widen_to_8.hpp): the same leaves (child = kLeafBit | first Tri4 block of the quad-BVH's
 /// blocks, which both share), empty slots as in WideNode4.
+/// It also records which 4-wide nodes it was made of, so that narrow_to_4 can give the 4-wide
+/// nodes back: a treelet of them, numbered in the order they were opened — 0 the 4-wide node it
+/// started from, k ≥ 1 the k-th inner child opened, a child of 4-wide node treelet_parent[k] —
+/// and owner[i], the one of them whose child slot i was.
 struct alignas(64) WideNode8 {
-  float lo_x[8], hi_x[8];  //  64 B
-  float lo_y[8], hi_y[8];  //  64 B
-  float lo_z[8], hi_z[8];  //  64 B
-  std::uint32_t child[8];  //  32 B
-  std::uint8_t blocks[8];  //   8 B
-  std::uint8_t pad[24];    //  24 B  total 256 B = four cache lines
+  float lo_x[8], hi_x[8];           //  64 B
+  float lo_y[8], hi_y[8];           //  64 B
+  float lo_z[8], hi_z[8];           //  64 B
+  std::uint32_t child[8];           //  32 B
+  std::uint8_t blocks[8];           //   8 B
+  std::uint8_t owner[8];            //   8 B
+  std::uint8_t treelet_parent[8];   //   8 B  (entry 0 unused)
+  std::uint8_t pad[8];              //   8 B  total 256 B = four cache lines
 };
 static_assert(sizeof(WideNode8) == 256);
 

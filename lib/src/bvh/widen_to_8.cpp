@@ -1,5 +1,6 @@
 #include "bvh/widen_to_8.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace quadvis::bvh {
@@ -9,6 +10,7 @@ struct Slot {
   float lo[3], hi[3];
   std::uint32_t child;
   std::uint8_t blocks;
+  std::uint8_t owner = 0;  // WideNode8::owner
 };
 
 float half_area(const Slot& s) {
@@ -31,6 +33,8 @@ struct Widener {
   std::uint32_t widen(std::uint32_t index) {
     Slot slots[8];
     int n = slots_of(in[index], slots);
+    std::uint8_t parent[8] = {};
+    std::uint8_t opened_nodes = 0;
     for (;;) {
       int widest = -1;
       float widest_area = -1.0f;
@@ -49,6 +53,8 @@ struct Widener {
         for (int j = 0; j < k; ++j) opened[j] = kids[j];
       }
       if (widest < 0) break;
+      parent[++opened_nodes] = slots[widest].owner;
+      for (int j = 0; j < opened_count; ++j) opened[j].owner = opened_nodes;
       // The opened child's children take its slot, the slots after it move up.
       for (int i = n - 1; i > widest; --i) slots[i + opened_count - 1] = slots[i];
       for (int j = 0; j < opened_count; ++j) slots[widest + j] = opened[j];
@@ -62,13 +68,67 @@ struct Widener {
       node.hi_x[i] = node.hi_y[i] = node.hi_z[i] = -INFINITY;
       node.child[i] = kEmptySlot;
       node.blocks[i] = 0;
+      node.treelet_parent[i] = parent[i];
     }
     for (int i = 0; i < n; ++i) {
       const Slot& s = slots[i];
       node.lo_x[i] = s.lo[0], node.lo_y[i] = s.lo[1], node.lo_z[i] = s.lo[2];
       node.hi_x[i] = s.hi[0], node.hi_y[i] = s.hi[1], node.hi_z[i] = s.hi[2];
       node.blocks[i] = s.blocks;
+      node.owner[i] = s.owner;
       node.child[i] = (s.child & kLeafBit) ? s.child : widen(s.child);
+    }
+    out[self] = node;
+    return self;
+  }
+};
+
+/// Whether treelet node u of `n` is t or below it.
+bool within(const WideNode8& n, std::uint8_t u, std::uint8_t t) {
+  for (; u != t; u = n.treelet_parent[u])
+    if (u == 0) return false;
+  return true;
+}
+
+struct Narrower {
+  std::span<const WideNode8> in;
+  BigVector<WideNode4>& out;
+
+  /// Emits the 4-wide node t of the treelet of 8-wide node `index`, whose slots start at `first`
+  /// (and, depth first, the nodes below it, in collapse_to_wide's order); returns its index.
+  std::uint32_t narrow(std::uint32_t index, std::uint8_t t, int first) {
+    const WideNode8& n = in[index];
+    const std::uint32_t self = std::uint32_t(out.size());
+    out.emplace_back();
+    WideNode4 node{};
+    for (int k = 0; k < 4; ++k) {
+      node.lo_x[k] = node.lo_y[k] = node.lo_z[k] = INFINITY;
+      node.hi_x[k] = node.hi_y[k] = node.hi_z[k] = -INFINITY;
+      node.child[k] = kEmptySlot;
+    }
+    int k = 0;
+    for (int i = first; i < 8 && n.child[i] != kEmptySlot && within(n, n.owner[i], t);) {
+      if (n.owner[i] == t) {  // one of t's own slots
+        node.lo_x[k] = n.lo_x[i], node.lo_y[k] = n.lo_y[i], node.lo_z[k] = n.lo_z[i];
+        node.hi_x[k] = n.hi_x[i], node.hi_y[k] = n.hi_y[i], node.hi_z[k] = n.hi_z[i];
+        node.blocks[k] = n.blocks[i];
+        node.child[k] = (n.child[i] & kLeafBit) ? n.child[i] : narrow(n.child[i], 0, 0);
+        ++i;
+      } else {  // a child of t that was opened: the run of slots below it, its box their union
+        std::uint8_t c = n.owner[i];
+        while (n.treelet_parent[c] != t) c = n.treelet_parent[c];
+        float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+        const int run = i;
+        for (; i < 8 && n.child[i] != kEmptySlot && within(n, n.owner[i], c); ++i) {
+          lo[0] = std::min(lo[0], n.lo_x[i]), lo[1] = std::min(lo[1], n.lo_y[i]), lo[2] = std::min(lo[2], n.lo_z[i]);
+          hi[0] = std::max(hi[0], n.hi_x[i]), hi[1] = std::max(hi[1], n.hi_y[i]), hi[2] = std::max(hi[2], n.hi_z[i]);
+        }
+        node.lo_x[k] = lo[0], node.lo_y[k] = lo[1], node.lo_z[k] = lo[2];
+        node.hi_x[k] = hi[0], node.hi_y[k] = hi[1], node.hi_z[k] = hi[2];
+        node.blocks[k] = 0;
+        node.child[k] = narrow(index, c, run);
+      }
+      ++k;
     }
     out[self] = node;
     return self;
@@ -82,6 +142,14 @@ BigVector<WideNode8> widen_to_8(std::span<const WideNode4> nodes) {
   if (nodes.empty()) return out;
   out.reserve(nodes.size());  // the bound (one 8-wide node per 4-wide one at most); only what is written is touched
   Widener{nodes, out}.widen(0);
+  return out;
+}
+
+BigVector<WideNode4> narrow_to_4(std::span<const WideNode8> nodes) {
+  BigVector<WideNode4> out;
+  if (nodes.empty()) return out;
+  out.reserve(2 * nodes.size());
+  Narrower{nodes, out}.narrow(0, 0, 0);
   return out;
 }
 

@@ -16,4 +16,9 @@ namespace quadvis::bvh {
 /// more than the quad-BVH has; empty for an empty tree.
 BigVector<WideNode8> widen_to_8(std::span<const WideNode4> nodes);
 
+/// The 4-wide nodes `nodes` were widened from, bit for bit, from what each WideNode8 records of
+/// them (its owner and treelet_parent); an opened node's box is the union of its children's,
+/// which it is in every tree collapse_to_wide makes (a node's box is the union of its triangles').
+BigVector<WideNode4> narrow_to_4(std::span<const WideNode8> nodes);
+
 }  // namespace quadvis::bvh
