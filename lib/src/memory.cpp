@@ -4,6 +4,8 @@
 // code that allocates it (the file and the line it mirrors is named), then checked against peaks
 // measured with /usr/bin/time and /proc/PID/status (README, "Memory"). Letters: V vertices,
 // F polygons, C polygon corners, T triangles for tracing, S the file's size.
+#include "bvh/big_array.hpp"
+
 #include <quadvis/error.hpp>
 #include <quadvis/memory.hpp>
 
@@ -118,6 +120,15 @@ MemoryEstimate estimate_job_memory(const MeshCounts& c, const JobTrees& trees, u
   }
   for (unsigned k = 0; k < trees.bvh2; ++k)
     add(kBvh2Tree * T, kBvh2BuildResident * T, kBvh2Tree * T, kBvh2BuildVirtual * T);
+  // Between builds in one process, the builder's freed arrays that stay mapped for the next
+  // (bvh/big_array.hpp): at most kMappingCacheMax, and no more than its temporaries (primitives,
+  // prim_index, flattened nodes: 44 + 4 + 19.2 B/T). The commands that build once release them
+  // (release_build_memory); the bench builds one tree per kernel path and keeps them.
+  if (trees.qbvh_built > 1) {
+    const double cached = std::min(double(bvh::kMappingCacheMax), (44 + 4 + 19.2) * T);
+    kept += cached;
+    kept_virtual += cached;
+  }
   if (trees.cgal) add(kCgalTree * T, kCgalTree * T, kCgalTree * T, kCgalTree * T);
   if (trees.embree) add(kEmbreeTree * T, kEmbreeBuild * T, kEmbreeTreeVirtual * T, kEmbreeBuildVirtual * T);
   const double other = double(trees.other_bytes);

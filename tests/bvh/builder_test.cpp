@@ -14,6 +14,7 @@
 #include <quadvis/scenes.hpp>
 
 #include <gtest/gtest.h>
+#include <sys/mman.h>
 #include <tbb/global_control.h>
 
 #include <algorithm>
@@ -473,6 +474,39 @@ bool intact(const unsigned char* p, std::size_t bytes, unsigned seed) {
   for (std::size_t i = 0; i < bytes; ++i)
     if (p[i] != static_cast<unsigned char>(seed * 31 + i)) return false;
   return true;
+}
+
+TEST(BigArray, FreedMappingsAreReusedUpToTheCachesBoundsOldestLeavingFirst) {
+  if (!bvh::kOwnMappings) GTEST_SKIP() << "arrays come from malloc here (AddressSanitizer, or not Linux)";
+  const std::size_t mib = std::size_t(1) << 20;
+  release_build_memory();  // what earlier tests left
+  EXPECT_EQ(bvh::take_kept_mapping(bvh::kHugeArrayMin), nullptr);
+  void* a = bvh::allocate_big(4 * mib, 64);
+  static_cast<unsigned char*>(a)[4 * mib - 1] = 7;
+  bvh::free_big(a, 4 * mib);
+  void* b = bvh::allocate_big(3 * mib + 5, 64);  // the kept 4 MiB mapping, cut to 3 MiB + 1 page
+  EXPECT_EQ(b, a);
+  static_cast<unsigned char*>(b)[3 * mib + 4] = 1;
+  bvh::free_big(b, 3 * mib + 5);
+  void* c = bvh::allocate_big(5 * mib, 64);  // larger than anything kept: a new mapping
+  EXPECT_NE(c, a);
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(c) % bvh::kHugePage, 0u);
+  bvh::free_big(c, 5 * mib);
+  EXPECT_FALSE(bvh::keep_mapping(nullptr, bvh::kCachedMappingMax + 4096)) << "too long to keep";
+  // Filling the cache with 30 MiB arrays: once over kMappingCacheMax, the oldest go.
+  std::vector<void*> big;
+  for (int i = 0; i < 4; ++i) big.push_back(bvh::allocate_big(30 * mib, 64));
+  for (void* p : big) bvh::free_big(p, 30 * mib);
+  std::vector<void*> again;
+  while (void* p = bvh::take_kept_mapping(30 * mib)) again.push_back(p);
+  EXPECT_EQ(again.size(), bvh::kMappingCacheMax / (30 * mib));
+  for (std::size_t i = 0; i < again.size(); ++i)
+    EXPECT_EQ(again[i] == big[3] || again[i] == big[2], true) << "the newest are kept";
+  for (void* p : again) munmap(p, 30 * mib);
+  // What release_build_memory (bvh.hpp) lets go.
+  bvh::free_big(bvh::allocate_big(3 * mib, 64), 3 * mib);
+  release_build_memory();
+  EXPECT_EQ(bvh::take_kept_mapping(bvh::kHugeArrayMin), nullptr);
 }
 
 TEST(BigArray, SmallAndLargeArraysAreAlignedWritableAndKeepTheirContents) {

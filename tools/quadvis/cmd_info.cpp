@@ -109,6 +109,7 @@ int run_info(const InfoOptions& opt) {
   const Aabb box = bounds(mesh);
   const auto qbvh = opt.bvh.empty() ? Qbvh::build(mesh) : load_qbvh(mesh, opt.bvh);
   const auto bvh2 = Bvh2::build(mesh);
+  release_build_memory();
 
   if (opt.json) {
     nlohmann::json j{

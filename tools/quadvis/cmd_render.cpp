@@ -411,6 +411,7 @@ int run_render(const RenderCliOptions& opt) {
     bvh = load_qbvh(surface.mesh, opt.bvh);
   else if (!surface.mesh.triangles.empty())
     bvh = Qbvh::build(surface.mesh);
+  release_build_memory();
   const double build_seconds = opt.bvh.empty() ? seconds_since(build_start) : 0.0;
   const double bvh_load_seconds = opt.bvh.empty() ? 0.0 : seconds_since(build_start);
 

@@ -159,6 +159,7 @@ int finish(int status) {
 std::unique_ptr<Qbvh> rank_tree(const Mesh& mesh, double& build_seconds) {
   const auto t0 = std::chrono::steady_clock::now();
   auto tree = Qbvh::build(mesh);
+  release_build_memory();  // one build per run: nothing to keep for a next one
   build_seconds = seconds_since(t0);
   checkpoint();  // a rank that could not read the mesh or build stops the others here
   return tree;

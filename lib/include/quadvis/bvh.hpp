@@ -81,6 +81,11 @@ struct TraversalCounts {
   double candidates_per_ray() const { return rays ? double(candidates) / double(rays) : 0.0; }
 };
 
+/// Qbvh::build and Bvh2::build keep the large arrays they free (up to 64 MiB of them) mapped, for
+/// the next build in the process to reuse instead of faulting fresh pages (an application that
+/// rebuilds its scene; the bench): this returns them to the system. For a process that builds once.
+void release_build_memory();
+
 /// Binary BVH: 32-byte nodes, scalar traversal. The baseline the quad-BVH is measured against.
 /// The mesh must outlive the tracer (the skip rule reads its vertices).
 class Bvh2 final : public Tracer {

@@ -6,6 +6,10 @@
 // own, 2 MiB-aligned and advised as huge pages before anything touches it, so it faults once per
 // 2 MiB (its last partial 2 MiB in 4 KiB pages: nothing is rounded up); smaller arrays come from
 // malloc. Under AddressSanitizer every array comes from malloc, where ASan guards its bounds.
+// Freed mappings of up to kCachedMappingMax are kept for reuse, up to kMappingCacheMax in all
+// (big_array.cpp): a process that builds again (the bench, an application rebuilding its scene)
+// gets pages that are already there, as malloc's heap would give it, instead of faulting fresh
+// ones — which made repeated builds of 143k–203k-triangle meshes 1.5–1.8× slower.
 
 #include <cstddef>
 #include <cstdint>
@@ -34,6 +38,20 @@ inline constexpr bool kOwnMappings = false;
 /// The mapping's length: whole 4 KiB pages.
 inline constexpr std::size_t mapped_bytes(std::size_t bytes) { return (bytes + 4095) / 4096 * 4096; }
 
+/// The freed mappings kept for reuse: each of at most kCachedMappingMax bytes, kMappingCacheMax in
+/// all (resident between builds: the memory estimate counts it, memory.cpp).
+inline constexpr std::size_t kCachedMappingMax = std::size_t(32) << 20;
+inline constexpr std::size_t kMappingCacheMax = std::size_t(64) << 20;
+/// A kept mapping of at least `length` bytes (the smallest, its excess unmapped so that it is
+/// `length` long), or null. Thread-safe.
+void* take_kept_mapping(std::size_t length) noexcept;
+/// Unmaps every kept mapping (release_build_memory, bvh.hpp). Thread-safe.
+void release_kept_mappings() noexcept;
+/// Keeps the mapping [p, p + length) for take_kept_mapping (unmapping the oldest kept ones while
+/// the cache would be over kMappingCacheMax), or returns false (longer than kCachedMappingMax)
+/// and leaves it alone. Thread-safe.
+bool keep_mapping(void* p, std::size_t length) noexcept;
+
 /// `bytes` of memory aligned to at least `align` (a power of two, at most 4 KiB). From
 /// kHugeArrayMin on (kOwnMappings) a mapping of its own, 2 MiB-aligned and advised as huge pages,
 /// returned to the system when freed (through malloc a freed array can stay resident in its
@@ -42,6 +60,7 @@ inline void* allocate_big(std::size_t bytes, std::size_t align) {
 #ifdef QUADVIS_BIG_ARRAY_MAPPINGS
   if (bytes >= kHugeArrayMin) {
     const std::size_t length = mapped_bytes(bytes);
+    if (void* kept = take_kept_mapping(length)) return kept;
     void* m = mmap(nullptr, length + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (m == MAP_FAILED) throw std::bad_alloc();
     // Keep the `length` bytes from the first 2 MiB boundary inside the mapping, unmap the rest.
@@ -66,7 +85,7 @@ inline void free_big(void* p, std::size_t bytes) noexcept {
   if (!p) return;
 #ifdef QUADVIS_BIG_ARRAY_MAPPINGS
   if (bytes >= kHugeArrayMin) {
-    munmap(p, mapped_bytes(bytes));
+    if (!keep_mapping(p, mapped_bytes(bytes))) munmap(p, mapped_bytes(bytes));
     return;
   }
 #endif

@@ -86,6 +86,8 @@ bvh::FourWideNodes bvh::four_wide(const Qbvh::Impl& q) {
   return f;
 }
 
+void release_build_memory() { bvh::release_kept_mappings(); }
+
 Qbvh::Qbvh(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Qbvh::~Qbvh() = default;
 
