@@ -44,12 +44,7 @@ struct Kid {
 };
 
 WideNode4 node4(const std::vector<Kid>& kids) {
-  WideNode4 n{};
-  for (int i = 0; i < 4; ++i) {
-    n.lo_x[i] = n.lo_y[i] = n.lo_z[i] = INFINITY;
-    n.hi_x[i] = n.hi_y[i] = n.hi_z[i] = -INFINITY;
-    n.child[i] = kEmptySlot;
-  }
+  WideNode4 n = bvh::empty_node<WideNode4>();
   for (std::size_t i = 0; i < kids.size(); ++i) {
     n.lo_x[i] = kids[i].x, n.lo_y[i] = 0, n.lo_z[i] = 0;
     n.hi_x[i] = kids[i].x + kids[i].side, n.hi_y[i] = kids[i].side, n.hi_z[i] = kids[i].side;

@@ -15,8 +15,9 @@ namespace quadvis {
 
 /// Which traversal kernels run. `scalar` is the reference (plain loops over 4 lanes; its
 /// occluded_from_origin runs the packet loop over plain 8-lane arrays); `sse41` the SSE4.1
-/// kernels; `avx2` the SSE4.1 single-ray kernels plus 8-ray AVX2 packets for
-/// occluded_from_origin (only where the CPU has AVX2). The default is the best this CPU runs,
+/// kernels; `avx2` (only where the CPU has AVX2) kernels over 8-wide nodes made from the quad-BVH,
+/// eight child boxes in one AVX test, for single rays and for 8-ray packets in
+/// occluded_from_origin (the quad-BVH's Tri4 blocks and triangle test in SSE lanes). The default is the best this CPU runs,
 /// overridden by the environment variable QUADVIS_ISA=scalar|sse41|avx2 so tests and users can
 /// force a path.
 enum class Isa { scalar, sse41, avx2 };
@@ -106,7 +107,9 @@ private:
 };
 
 /// Quad-BVH: 128-byte nodes holding 4 child boxes as SIMD lanes, leaves of up to 4
-/// triangles pre-packed for the 4-wide watertight test. The mesh must outlive the tracer.
+/// triangles pre-packed for the 4-wide watertight test. On avx2 it traces 8-wide nodes made from
+/// the 4-wide ones (a tree built on avx2 keeps only those; see BvhStats). The mesh must outlive
+/// the tracer.
 class Qbvh final : public Tracer {
 public:
   static std::unique_ptr<Qbvh> build(const Mesh& mesh, const BuildOptions& options = {},
@@ -120,8 +123,9 @@ public:
   void occluded_from_origin(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
   void intersect(std::span<const Ray> rays, std::span<Hit> out) const override;
   /// Diagnostics, untimed: occluded() and intersect() through a counting copy of the SSE4.1
-  /// single-ray loop (whatever isa() is; every path gives the same answers), writing the same
-  /// answers to `out` and returning the work it did (TraversalCounts). Single-threaded.
+  /// single-ray loop over the 4-wide nodes (whatever isa() is; every path gives the same answers;
+  /// a tree built on avx2 makes its 4-wide nodes back for it), writing the same answers to `out`
+  /// and returning the work it did (TraversalCounts). Single-threaded.
   TraversalCounts count_occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const;
   TraversalCounts count_intersect(std::span<const Ray> rays, std::span<Hit> out) const;
   std::string name() const override;

@@ -73,13 +73,7 @@ struct Collapser {
     }
     const std::uint32_t self = std::uint32_t(out.nodes.size());
     out.nodes.emplace_back();
-    WideNode4 node{};
-    for (int i = 0; i < 4; ++i) {
-      node.lo_x[i] = node.lo_y[i] = node.lo_z[i] = INFINITY;
-      node.hi_x[i] = node.hi_y[i] = node.hi_z[i] = -INFINITY;
-      node.child[i] = kEmptySlot;
-      node.blocks[i] = 0;
-    }
+    WideNode4 node = empty_node<WideNode4>();
     for (int i = 0; i < n; ++i) {
       const BinaryNode& c = bvh.nodes[kids[i]];
       node.lo_x[i] = c.bounds.lo.x;

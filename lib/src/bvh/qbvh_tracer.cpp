@@ -151,23 +151,30 @@ void count_occluded_sse41(const QbvhView& bvh, const Ray* rays, std::uint8_t* ou
 void count_intersect_sse41(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n, TraversalCounts& counts);
 }  // namespace bvh
 
+namespace {
+/// `q`'s view with its 4-wide nodes (`four`, which keeps those it had to make): what the counting
+/// kernels walk on any path.
+bvh::QbvhView four_wide_view(const Qbvh::Impl& q, bvh::FourWideNodes& four) {
+  four = bvh::four_wide(q);
+  bvh::QbvhView view = q.view;
+  view.nodes = four.nodes.empty() ? nullptr : four.nodes.data();
+  return view;
+}
+}  // namespace
+
 TraversalCounts Qbvh::count_occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const {
   if (out.size() != rays.size()) throw std::invalid_argument("count_occluded: output size differs from ray count");
   TraversalCounts counts;
-  const bvh::FourWideNodes four = bvh::four_wide(*impl_);
-  bvh::QbvhView view = impl_->view;
-  view.nodes = four.nodes.empty() ? nullptr : four.nodes.data();
-  bvh::count_occluded_sse41(view, rays.data(), out.data(), rays.size(), counts);
+  bvh::FourWideNodes four;
+  bvh::count_occluded_sse41(four_wide_view(*impl_, four), rays.data(), out.data(), rays.size(), counts);
   return counts;
 }
 
 TraversalCounts Qbvh::count_intersect(std::span<const Ray> rays, std::span<Hit> out) const {
   if (out.size() != rays.size()) throw std::invalid_argument("count_intersect: output size differs from ray count");
   TraversalCounts counts;
-  const bvh::FourWideNodes four = bvh::four_wide(*impl_);
-  bvh::QbvhView view = impl_->view;
-  view.nodes = four.nodes.empty() ? nullptr : four.nodes.data();
-  bvh::count_intersect_sse41(view, rays.data(), out.data(), rays.size(), counts);
+  bvh::FourWideNodes four;
+  bvh::count_intersect_sse41(four_wide_view(*impl_, four), rays.data(), out.data(), rays.size(), counts);
   return counts;
 }
 

@@ -1,8 +1,10 @@
 #pragma once
-// The quad-BVH traversal loops, written once over an ISA tag (simd/vfloat4.hpp) and
-// instantiated by kernels_<isa>.cpp. Three parts, as in Embree: the 4-wide slab test of a
-// node's children (box_test), the 4-wide watertight test of a leaf block (triangle_test),
-// and the loop (trace) with an explicit stack; any-hit vs closest-hit is a compile-time flag.
+// The quad-BVH traversal loops, written once over an ISA tag (simd/vfloat4.hpp) and a node width
+// (Wide4: the quad-BVH's 4-wide nodes; Wide8: the 8-wide nodes of the AVX2 kernels, widen_to_8.hpp)
+// and instantiated by kernels_<isa>.cpp. Three parts, as in Embree: the slab test of a node's
+// children (box_test, four or eight lanes), the 4-wide watertight test of a leaf block
+// (triangle_test), and the loop (trace) with an explicit stack; any-hit vs closest-hit is a
+// compile-time flag.
 // A second compile-time policy, Counters, counts the loop's work (Qbvh::count_occluded): the
 // timed kernels use NoCounters, whose increments are discarded by `if constexpr`.
 

@@ -3,8 +3,9 @@
 // their skip rule — one vertex's AO rays, one observer's sight lines — walk the quad-BVH
 // together, lane k of a VFloat8 being ray k. Written over two tags: Isa for the 4-wide pieces
 // (the node's plane differences, the single-ray triangle test of traverse.hpp) and PIsa for the
-// 8-ray lanes; kernels_scalar.cpp instantiates it with the Scalar reference, kernels_avx2.cpp
-// with AVX2.
+// 8-ray lanes, and over a node width (traverse.hpp's Wide4 or Wide8); kernels_scalar.cpp
+// instantiates it with the Scalar reference on the 4-wide nodes, kernels_avx2.cpp with AVX2 on the
+// 8-wide ones.
 //
 // Every decision is the single-ray kernel's, lane by lane: the slab test performs box_test's
 // float operations in box_test's order, only with the plane minus the origin computed once per

@@ -4,7 +4,10 @@
 
 #include <quadvis/ray.hpp>
 
+#include <cstddef>
 #include <cstdint>
+#include <iterator>
+#include <limits>
 
 namespace quadvis::bvh {
 
@@ -45,6 +48,19 @@ static_assert(sizeof(WideNode8) == 256);
 
 inline constexpr std::uint32_t kLeafBit = 0x80000000u;
 inline constexpr std::uint32_t kEmptySlot = 0xFFFFFFFFu;
+
+/// A WideNode4 or WideNode8 whose every slot is empty (lo = +inf, hi = -inf, kEmptySlot, no
+/// blocks), every other byte zero: what the builders fill.
+template <class Node>
+Node empty_node() {
+  Node n{};
+  for (std::size_t i = 0; i < std::size(n.child); ++i) {
+    n.lo_x[i] = n.lo_y[i] = n.lo_z[i] = std::numeric_limits<float>::infinity();
+    n.hi_x[i] = n.hi_y[i] = n.hi_z[i] = -std::numeric_limits<float>::infinity();
+    n.child[i] = kEmptySlot;
+  }
+  return n;
+}
 
 /// Four triangles packed for the 4-wide watertight test: vertex coordinates as SoA lanes,
 /// a[axis][lane]. The vertices are stored, not edges, because the watertight test needs

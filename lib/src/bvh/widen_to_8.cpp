@@ -62,14 +62,8 @@ struct Widener {
     }
     const std::uint32_t self = std::uint32_t(out.size());
     out.emplace_back();
-    WideNode8 node{};
-    for (int i = 0; i < 8; ++i) {
-      node.lo_x[i] = node.lo_y[i] = node.lo_z[i] = INFINITY;
-      node.hi_x[i] = node.hi_y[i] = node.hi_z[i] = -INFINITY;
-      node.child[i] = kEmptySlot;
-      node.blocks[i] = 0;
-      node.treelet_parent[i] = parent[i];
-    }
+    WideNode8 node = empty_node<WideNode8>();
+    for (int i = 0; i < 8; ++i) node.treelet_parent[i] = parent[i];
     for (int i = 0; i < n; ++i) {
       const Slot& s = slots[i];
       node.lo_x[i] = s.lo[0], node.lo_y[i] = s.lo[1], node.lo_z[i] = s.lo[2];
@@ -100,12 +94,7 @@ struct Narrower {
     const WideNode8& n = in[index];
     const std::uint32_t self = std::uint32_t(out.size());
     out.emplace_back();
-    WideNode4 node{};
-    for (int k = 0; k < 4; ++k) {
-      node.lo_x[k] = node.lo_y[k] = node.lo_z[k] = INFINITY;
-      node.hi_x[k] = node.hi_y[k] = node.hi_z[k] = -INFINITY;
-      node.child[k] = kEmptySlot;
-    }
+    WideNode4 node = empty_node<WideNode4>();
     int k = 0;
     for (int i = first; i < 8 && n.child[i] != kEmptySlot && within(n, n.owner[i], t);) {
       if (n.owner[i] == t) {  // one of t's own slots
