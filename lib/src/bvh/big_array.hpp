@@ -53,9 +53,10 @@ void release_kept_mappings() noexcept;
 bool keep_mapping(void* p, std::size_t length) noexcept;
 
 /// `bytes` of memory aligned to at least `align` (a power of two, at most 4 KiB). From
-/// kHugeArrayMin on (kOwnMappings) a mapping of its own, 2 MiB-aligned and advised as huge pages,
-/// returned to the system when freed (through malloc a freed array can stay resident in its
-/// heap). Release with free_big(p, bytes), the same bytes. Throws std::bad_alloc.
+/// kHugeArrayMin on (kOwnMappings) a mapping of its own, 2 MiB-aligned and advised as huge pages
+/// (a kept one if there is one long enough), kept or returned to the system when freed (through
+/// malloc a freed array could stay resident in its heap whatever its size). Release with
+/// free_big(p, bytes), the same bytes. Throws std::bad_alloc.
 inline void* allocate_big(std::size_t bytes, std::size_t align) {
 #ifdef QUADVIS_BIG_ARRAY_MAPPINGS
   if (bytes >= kHugeArrayMin) {

@@ -103,5 +103,4 @@ extern const KernelTable kKernelsScalar;
 extern const KernelTable kKernelsSse41;
 extern const KernelTable kKernelsAvx2;
 
-
 }  // namespace quadvis::bvh
