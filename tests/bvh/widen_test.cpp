@@ -122,6 +122,27 @@ TEST(WidenTo8, ATreeThatIsOneLeafAndAnEmptyTree) {
   EXPECT_TRUE(bvh::widen_to_8({}).empty());
 }
 
+TEST(WidenTo8, NodesOfOneChildAsAFileMayHoldThemAreNotOpened) {
+  // A chain of 30 inner nodes of one child each (the .qbvh check allows them; the builder makes
+  // none) ending in a node of two leaves: opening a node of one child would add no slot, and
+  // opening one after another would number more treelet nodes than a WideNode8 records. Each
+  // stays a node of its own; the last of them opens the node of two leaves.
+  std::vector<WideNode4> chain;
+  for (std::uint32_t i = 0; i < 30; ++i) chain.push_back(node4({{0, 100.0f - float(i), i + 1}}));
+  chain.push_back(node4(leaves(2, 0, 0)));
+  const bvh::BigVector<WideNode8> w = bvh::widen_to_8(chain);
+  ASSERT_EQ(w.size(), 30u);
+  for (std::uint32_t i = 0; i < 29; ++i) {
+    expect_slot(w[i], 0, i + 1, 0);
+    expect_empty_from(w[i], 1);
+  }
+  expect_slot(w[29], 0, kLeafBit | 0, 0);
+  expect_slot(w[29], 1, kLeafBit | 1, 1);
+  expect_empty_from(w[29], 2);
+  for (const WideNode8& n : w)
+    for (int k = 0; k < 8; ++k) EXPECT_LT(n.treelet_parent[k], 8);
+}
+
 /// A slot's box and what it refers to, to compare the two trees' slots as multisets.
 using SlotKey = std::tuple<std::uint32_t, int, std::array<float, 6>>;  // leaf ref (or 0), blocks, box
 

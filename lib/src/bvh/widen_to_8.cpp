@@ -46,7 +46,9 @@ struct Widener {
         if (area <= widest_area) continue;
         Slot kids[4];
         const int k = slots_of(in[slots[i].child], kids);
-        if (n - 1 + k > 8) continue;
+        // A node of one child (which a .qbvh file may hold; collapse_to_wide makes none) is not
+        // opened: so every opening adds a slot, and a node opens at most seven (its treelet ids).
+        if (k < 2 || n - 1 + k > 8) continue;
         widest = i;
         widest_area = area;
         opened_count = k;
