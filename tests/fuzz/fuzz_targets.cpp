@@ -234,6 +234,27 @@ void qbvh(const std::uint8_t* data, std::size_t size) {
                 std::memcmp(&got[i].v, &want[i].v, sizeof(float)) == 0,
             "a loaded tree answers intersect() unlike the built one");
   }
+  // Every other kernel path on the same file (avx2 widens the file's nodes to 8-wide ones), and the
+  // packets of occluded_from_origin on each: the built tree's answers.
+  const auto same_hit = [](const Hit& a, const Hit& b) {
+    return a.triangle == b.triangle && std::memcmp(&a.t, &b.t, sizeof(float)) == 0 &&
+           std::memcmp(&a.u, &b.u, sizeof(float)) == 0 && std::memcmp(&a.v, &b.v, sizeof(float)) == 0;
+  };
+  for (const Isa isa : available_isas()) {
+    std::unique_ptr<Qbvh> other;
+    if (isa != Isa::scalar) other = load_qbvh(m, file.path(), isa);
+    const Qbvh* on = other ? other.get() : loaded.get();
+    std::vector<std::uint8_t> occ(rays.size()), packets(rays.size());
+    on->occluded(rays, occ);
+    on->occluded_from_origin(rays, packets);
+    on->intersect(rays, got);
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      require(occ[i] == want_occ[i] && packets[i] == want_occ[i],
+              std::string("a loaded tree on ") + isa_name(isa) + " answers occluded() unlike the built one");
+      require(same_hit(got[i], want[i]), std::string("a loaded tree on ") + isa_name(isa) +
+                                             " answers intersect() unlike the built one");
+    }
+  }
   require(info.has_value(), "load_qbvh accepted a file read_qbvh_info refused");
   require(loaded->stats().triangles == built->stats().triangles && loaded->stats().leaves == info->stats.leaves &&
               loaded->stats().inner_nodes == info->stats.inner_nodes,
