@@ -1,7 +1,9 @@
 // The AVX2 kernels' 8-wide nodes (bvh/widen_to_8.hpp): on hand-built quad-BVHs the greedy choice
-// is checked slot by slot; on built trees every leaf slot of the quad-BVH (block, block count, box)
-// is there once and nothing else is; and every kernel path answers as brute force on a deep,
-// unbalanced tree, where the stacks hold the most.
+// is checked slot by slot, and nodes of one child (which a .qbvh may hold) are not opened; on built
+// trees every leaf slot of the quad-BVH (block, block count, box) is there once and nothing else
+// is, and narrowing gives the quad-BVH back bit for bit (what a tree built on avx2 saves); and
+// every kernel path answers as brute force on a deep, unbalanced tree, where the stacks hold the
+// most.
 #include "bvh/build_binned_sah.hpp"
 #include "bvh/collapse_to_wide.hpp"
 #include "bvh/primitives.hpp"
@@ -24,7 +26,6 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
-#include <map>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -147,7 +148,7 @@ TEST(WidenTo8, NodesOfOneChildAsAFileMayHoldThemAreNotOpened) {
 using SlotKey = std::tuple<std::uint32_t, int, std::array<float, 6>>;  // leaf ref (or 0), blocks, box
 
 template <class Node, int W>
-void collect(const Node* nodes, std::uint32_t index, std::size_t depth, std::multimap<int, SlotKey>& leaf_slots,
+void collect(const Node* nodes, std::uint32_t index, std::size_t depth, std::vector<SlotKey>& leaf_slots,
              std::vector<std::array<float, 6>>& inner_boxes, std::size_t& max_depth, std::size_t& visited) {
   ++visited;
   const Node& n = nodes[index];
@@ -163,7 +164,7 @@ void collect(const Node* nodes, std::uint32_t index, std::size_t depth, std::mul
     EXPECT_FALSE(empty_seen) << "node " << index << ": slot " << i << " after an empty one";
     const std::array<float, 6> box{n.lo_x[i], n.lo_y[i], n.lo_z[i], n.hi_x[i], n.hi_y[i], n.hi_z[i]};
     if (n.child[i] & kLeafBit) {
-      leaf_slots.insert({0, SlotKey{n.child[i], n.blocks[i], box}});
+      leaf_slots.push_back(SlotKey{n.child[i], n.blocks[i], box});
       max_depth = std::max(max_depth, depth + 1);
     } else {
       EXPECT_EQ(n.blocks[i], 0);
@@ -182,15 +183,12 @@ TEST(WidenTo8, KeepsEveryLeafSlotOfTheQuadBvhOnceWithItsBoxAndUsesFewerNodes) {
     const bvh::WideBvh4 tree = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
     const bvh::BigVector<WideNode8> w = bvh::widen_to_8(tree.nodes);
 
-    std::multimap<int, SlotKey> leaves4, leaves8;
+    std::vector<SlotKey> l4, l8;
     std::vector<std::array<float, 6>> inner4, inner8;
     std::size_t depth4 = 0, depth8 = 0, visited4 = 0, visited8 = 0;
-    collect<WideNode4, 4>(tree.nodes.data(), 0, 0, leaves4, inner4, depth4, visited4);
-    collect<WideNode8, 8>(w.data(), 0, 0, leaves8, inner8, depth8, visited8);
+    collect<WideNode4, 4>(tree.nodes.data(), 0, 0, l4, inner4, depth4, visited4);
+    collect<WideNode8, 8>(w.data(), 0, 0, l8, inner8, depth8, visited8);
     EXPECT_EQ(visited8, w.size()) << "every 8-wide node is reached once";
-    std::vector<SlotKey> l4, l8;
-    for (const auto& [k, v] : leaves4) l4.push_back(v);
-    for (const auto& [k, v] : leaves8) l8.push_back(v);
     std::sort(l4.begin(), l4.end());
     std::sort(l8.begin(), l8.end());
     EXPECT_EQ(l8, l4) << "the same leaf slots: blocks, block counts, boxes";
