@@ -79,10 +79,10 @@ struct BoxRay {
   }
 };
 
-/// A ray prepared for the quad-BVH's loop: its box test on 4-wide nodes (the BoxRay base) and
-/// the watertight triangle test on Tri4 blocks.
+/// A ray prepared for the leaves of the quad-BVH's loop: the watertight triangle test on Tri4
+/// blocks and the skip rule (the box test on nodes is a BoxRay beside it, of the width walked).
 template <class Isa>
-struct TraversalRay : BoxRay<simd::VFloat4<Isa>, WideNode4> {
+struct TraversalRay {
   using VF = simd::VFloat4<Isa>;
   geometry::WatertightRay w;
   std::uint32_t off_kx, off_ky, off_kz;  // byte offsets of the permuted axes' rows in Tri4::a
@@ -95,7 +95,7 @@ struct TraversalRay : BoxRay<simd::VFloat4<Isa>, WideNode4> {
   std::uint32_t skip_triangle;
 
   TraversalRay(const Ray& r, const Vec3f* positions, std::size_t vertices)
-      : BoxRay<VF, WideNode4>(r), w(geometry::prepare_watertight(r)) {
+      : w(geometry::prepare_watertight(r)) {
     off_kx = std::uint32_t(w.kx) * 16;
     off_ky = std::uint32_t(w.ky) * 16;
     off_kz = std::uint32_t(w.kz) * 16;
@@ -146,7 +146,7 @@ struct Wide8 {
 /// The exit distance, including the ray's own tfar, is scaled by kRobustFarScale: the box of
 /// a triangle hit exactly at tfar (an inclusive bound, or the best hit so far) is never culled,
 /// so every triangle tied at the closest distance is tested and the lowest id wins. The scale
-/// is folded into the far planes' reciprocals (TraversalRay::fx = fl(1/dir · scale)) and into
+/// is folded into the far planes' reciprocals (BoxRay::fx = fl(1/dir · scale)) and into
 /// the caller's tfar, which takes the multiply off each node's dependency chain and keeps the
 /// bound: fl((plane − o) · fl(fl(1/d) · s)) carries the same four roundings as
 /// fl(fl((plane − o) · fl(1/d)) · s), and fl(min(a, b) · s) = min(fl(a · s), fl(b · s)) as
@@ -311,8 +311,8 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
 /// trace_from is the loop from the subtree `start` (a node index, or kLeafBit | first block with
 /// `start_blocks` blocks) of a valid ray: the packets (traverse_packet.hpp) finish a ray left
 /// alone in a subtree with it. `counters`: see NoCounters (null, and unused, without counters).
-/// Wide: the nodes walked (Wide4, or the AVX2 kernels' Wide8), `br` the ray's box test on them
-/// (for Wide4, `r` itself); the leaves and their triangle test are the same for both.
+/// Wide: the nodes walked (Wide4, or the AVX2 kernels' Wide8), `br` the ray's box test on them;
+/// the leaves and their triangle test are the same for both.
 template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide4<Isa>>
 [[gnu::always_inline]] inline bool trace_from(const QbvhView& bvh, const TraversalRay<Isa>& r,
                                               const BoxRay<typename Wide::VF, typename Wide::Node>& br, float tfar,
@@ -436,18 +436,6 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
   }
 }
 
-/// A ray's BoxRay for the nodes of Wide: a Wide4 loop uses the TraversalRay itself (its base),
-/// a Wide8 loop one of its own.
-template <class Wide, class Isa, class F>
-[[gnu::always_inline]] inline bool with_box_ray(const TraversalRay<Isa>& r, const Ray& ray, F&& trace) {
-  if constexpr (std::is_same_v<typename Wide::Node, WideNode4>) {
-    return trace(static_cast<const BoxRay<typename Wide::VF, WideNode4>&>(r));
-  } else {
-    const BoxRay<typename Wide::VF, typename Wide::Node> br(ray);
-    return trace(br);
-  }
-}
-
 /// One ray from the root of Wide's nodes; `counters` as in trace_from. trace is what the timed
 /// kernels call: its signature has no counters argument, so not even a null pointer is passed
 /// per ray.
@@ -457,9 +445,8 @@ template <class Isa, bool AnyHit, class Wide = Wide4<Isa>, class Counters = NoCo
   if (!Wide::nodes(bvh)) return false;
   const TraversalRay<Isa> r(ray, bvh.mesh_positions, bvh.mesh_vertices);
   if (!r.w.valid) return false;
-  return with_box_ray<Wide>(r, ray, [&](const auto& br) {
-    return trace_from<Isa, AnyHit, Counters, Wide>(bvh, r, br, ray.tfar, best, 0, 0, counters);  // from the root
-  });
+  const BoxRay<typename Wide::VF, typename Wide::Node> br(ray);
+  return trace_from<Isa, AnyHit, Counters, Wide>(bvh, r, br, ray.tfar, best, 0, 0, counters);  // from the root
 }
 
 template <class Isa, bool AnyHit, class Wide = Wide4<Isa>>

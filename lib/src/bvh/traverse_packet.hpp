@@ -65,7 +65,7 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
     const Ray& ray = rays[lane_ray[k]];
     out[lane_ray[k]] = 0;
     TR* r = new (&tr[k]) TR(ray, bvh.mesh_positions, bvh.mesh_vertices);
-    ix[k] = 1.0f / ray.dir.x;  // TraversalRay's reciprocals, the same division
+    ix[k] = 1.0f / ray.dir.x;  // BoxRay's reciprocals, the same division
     iy[k] = 1.0f / ray.dir.y;
     iz[k] = 1.0f / ray.dir.z;
     fx[k] = ix[k] * kRobustFarScale;  // box_test's far-plane reciprocals and scaled tfar
@@ -194,10 +194,8 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
       if (std::popcount(cur_mask) <= kAloneRays) {
         for (unsigned lanes = cur_mask; lanes; lanes &= lanes - 1) {
           const int k = std::countr_zero(lanes);
-          const bool hit = with_box_ray<Wide>(tr[k], rays[lane_ray[k]], [&](const auto& br) {
-            return trace_from<Isa, true, NoCounters, Wide>(bvh, tr[k], br, tr[k].w.tfar, nullptr, e.ref, e.blocks);
-          });
-          if (hit) {
+          const BoxRay<typename Wide::VF, Node> br(rays[lane_ray[k]]);
+          if (trace_from<Isa, true, NoCounters, Wide>(bvh, tr[k], br, tr[k].w.tfar, nullptr, e.ref, e.blocks)) {
             done |= 1u << k;
             out[lane_ray[k]] = 1;
           }
