@@ -1,6 +1,7 @@
-// Qbvh::count_occluded / count_intersect: the counting copy of the single-ray loop gives the
-// timed kernels' answers bit for bit, and counts exactly the work the loop does on scenes whose
-// trees are known (node visits, block tests, candidate lanes derived from traverse.hpp's loop).
+// Qbvh::count_occluded / count_intersect: the counting copy of the single-ray loop (4-wide, or the
+// avx2 path's 8-wide) gives the timed kernels' answers bit for bit, and counts exactly the work the
+// loop does on scenes whose trees are known (node visits, block tests, candidate lanes derived
+// from traverse.hpp's loop).
 #include "support/meshes.hpp"
 #include "support/rays.hpp"
 
@@ -9,8 +10,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <bit>
 #include <cstdint>
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -90,6 +93,8 @@ TEST_P(TraversalCountsAnswers, CountingPassGivesTheKernelsAnswersBitForBitOnEver
       }
       ASSERT_GT(occluded, rays.size() / 10) << what << ": the rays should hit often enough to test something";
       ASSERT_LT(occluded, rays.size()) << what;
+      EXPECT_EQ(any.node_width, isa == Isa::avx2 ? 8u : 4u) << what;
+      EXPECT_EQ(closest.node_width, any.node_width) << what;
       EXPECT_EQ(any.rays, rays.size()) << what;
       EXPECT_EQ(closest.rays, rays.size()) << what;
       EXPECT_EQ(any.hits, occluded) << what;
@@ -236,7 +241,7 @@ TEST(TraversalCounts, ClosestHitDropsTheFartherLeafAfterTheNearerHits) {
 // vertical ray through one triangle enters only the boxes on the path to its leaf (the others are
 // 10 apart), so it visits as many nodes as its leaf is deep (root = depth 0, a leaf in a slot of
 // a node at depth d - 1 is at depth d) and tests one block; every leaf is at the same depth here.
-TEST(TraversalCounts, ARayThroughOneLeafVisitsTheNodesOnItsPath) {
+Mesh row_of_sixteen() {
   std::vector<Vec3f> p;
   std::vector<Triangle> t;
   for (std::uint32_t i = 0; i < 16; ++i) {
@@ -244,10 +249,14 @@ TEST(TraversalCounts, ARayThroughOneLeafVisitsTheNodesOnItsPath) {
     p.insert(p.end(), {{x, 0, 0}, {x + 1, 0, 0}, {x, 1, 0}});
     t.push_back({3 * i, 3 * i + 1, 3 * i + 2});
   }
-  const Mesh mesh = test::make_mesh(p, t);
+  return test::make_mesh(p, t);
+}
+
+TEST(TraversalCounts, ARayThroughOneLeafVisitsTheNodesOnItsPath) {
+  const Mesh mesh = row_of_sixteen();
   BuildOptions options;
   options.max_leaf_size = 1;
-  const auto bvh = Qbvh::build(mesh, options);
+  const auto bvh = Qbvh::build(mesh, options, Isa::sse41);  // the 4-wide loop
   const BvhStats& s = bvh->stats();
   ASSERT_EQ(s.leaves, 16u);
   ASSERT_GE(s.max_leaf_depth, 2u) << "the tree should have inner nodes below the root";
@@ -273,6 +282,41 @@ TEST(TraversalCounts, ARayThroughOneLeafVisitsTheNodesOnItsPath) {
   EXPECT_DOUBLE_EQ(all.blocks_per_ray(), 16.0 / 17.0);
   EXPECT_DOUBLE_EQ(all.candidates_per_ray(), 64.0 / 17.0);
   EXPECT_DOUBLE_EQ(all.hit_fraction(), 16.0 / 17.0);
+}
+
+// The same row on the avx2 path, whose loop walks the 8-wide nodes (widen_to_8.hpp) and which
+// counts those. The quad-BVH is a root of four inner children of four leaves each (depth 2 above);
+// the 8-wide root takes the four and opens one (their boxes are alike, 31 x 1 x 0, so the first
+// of the largest), whose four leaves fit beside the other three; then no other fits (3 + 4 - 1 + 3
+// > 8). So four triangles lie one 8-wide node deep and twelve two: 28 nodes in all.
+TEST(TraversalCounts, TheAvx2PathCountsItsEightWideNodes) {
+  const std::vector<Isa> isas = available_isas();
+  if (std::find(isas.begin(), isas.end(), Isa::avx2) == isas.end()) GTEST_SKIP() << "no AVX2 on this CPU";
+  const Mesh mesh = row_of_sixteen();
+  BuildOptions options;
+  options.max_leaf_size = 1;
+  const auto four = Qbvh::build(mesh, options, Isa::sse41);
+  ASSERT_EQ(four->stats().max_leaf_depth, 2u) << "the test's premise: a root of four nodes of four leaves";
+  ASSERT_EQ(four->stats().mean_leaf_depth, 2.0);
+  const auto bvh = Qbvh::build(mesh, options, Isa::avx2);
+  std::map<std::uint64_t, int> triangles_at_depth;
+  std::uint64_t total = 0;
+  for (std::uint32_t i = 0; i < 16; ++i) {
+    const Counted c = count(*bvh, down_from(10.0f * float(i) + 0.25f, 0.25f, 1.0f));
+    const std::string what = "triangle " + std::to_string(i);
+    EXPECT_EQ(c.hit.triangle, i) << what;
+    EXPECT_EQ(c.any.node_width, 8u) << what;
+    EXPECT_EQ(c.closest.node_width, 8u) << what;
+    expect_counts(c.closest, c.any.nodes, 1, 4, what + ", closest");  // the same path, one block
+    expect_counts(c.any, c.any.nodes, 1, 4, what + ", any");
+    ++triangles_at_depth[c.any.nodes];
+    total += c.any.nodes;
+  }
+  EXPECT_EQ(triangles_at_depth, (std::map<std::uint64_t, int>{{1, 4}, {2, 12}}));
+  EXPECT_EQ(total, 28u);
+  // The 4-wide loop on the same rays: every triangle two nodes deep.
+  EXPECT_EQ(count(*four, down_from(0.25f, 0.25f, 1.0f)).any.node_width, 4u);
+  EXPECT_EQ(count(*four, down_from(0.25f, 0.25f, 1.0f)).any.nodes, 2u);
 }
 
 TEST(TraversalCounts, EmptyBatchIsZeroAndMismatchedOutputThrows) {

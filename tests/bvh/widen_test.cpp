@@ -242,7 +242,7 @@ TEST(WidenTo8, NarrowingGivesTheQuadBvhBackBitForBitOnARealMesh) {
   EXPECT_EQ(std::memcmp(back.data(), tree.nodes.data(), back.size() * sizeof(WideNode4)), 0);
 }
 
-TEST(WidenTo8, QbvhBuiltOnAvx2HoldsOnlyTheEightWideNodesAndSavesAndCountsAsTheQuadBvh) {
+TEST(WidenTo8, QbvhBuiltOnAvx2HoldsOnlyTheEightWideNodesSavesAsTheQuadBvhAndCountsItsOwnLoop) {
   const Mesh mesh = test::random_soup(2000, 8);
   const auto sse = Qbvh::build(mesh, {}, Isa::sse41);
   EXPECT_EQ(sse->stats().wide8_node_bytes, 0u);
@@ -257,21 +257,34 @@ TEST(WidenTo8, QbvhBuiltOnAvx2HoldsOnlyTheEightWideNodesAndSavesAndCountsAsTheQu
   EXPECT_FALSE(avx->stats().holds_nodes);
   EXPECT_EQ(avx->stats().tracer_bytes(), avx->stats().wide8_node_bytes + avx->stats().triangle_bytes);
 
-  // Saved, it is the same file as the sse41 tree's; counted, the same work.
+  // Saved, it is the same file as the sse41 tree's (its 4-wide nodes made back bit for bit).
   const test::TempDir dir;
   save_qbvh(*sse, dir / "sse.qbvh");
   save_qbvh(*avx, dir / "avx.qbvh");
   EXPECT_EQ(file_bytes(dir / "avx.qbvh"), file_bytes(dir / "sse.qbvh"));
+  // Counted, it walks its 8-wide nodes: the same answers in fewer node visits; and that file,
+  // loaded on avx2 (widened from the mapped 4-wide nodes), does the very same work.
+  const auto loaded = load_qbvh(mesh, dir / "sse.qbvh", Isa::avx2);
   const std::vector<Ray> rays = test::random_rays(mesh, 3000, 4);
-  std::vector<std::uint8_t> a(rays.size()), b(rays.size());
-  std::vector<Hit> ha(rays.size()), hb(rays.size());
-  const TraversalCounts ca = avx->count_occluded(rays, a), cb = sse->count_occluded(rays, b);
+  std::vector<std::uint8_t> a(rays.size()), b(rays.size()), c(rays.size());
+  std::vector<Hit> ha(rays.size()), hb(rays.size()), hc(rays.size());
+  const TraversalCounts ca = avx->count_occluded(rays, a), cb = sse->count_occluded(rays, b),
+                        cc = loaded->count_occluded(rays, c);
   EXPECT_EQ(a, b);
-  EXPECT_EQ(ca.nodes, cb.nodes);
-  EXPECT_EQ(ca.blocks, cb.blocks);
-  const TraversalCounts ia = avx->count_intersect(rays, ha), ib = sse->count_intersect(rays, hb);
-  EXPECT_EQ(ia.nodes, ib.nodes);
+  EXPECT_EQ(c, b);
+  EXPECT_EQ(ca.node_width, 8u);
+  EXPECT_EQ(cb.node_width, 4u);
+  EXPECT_LT(ca.nodes, cb.nodes);
+  EXPECT_EQ(cc.nodes, ca.nodes);
+  EXPECT_EQ(cc.blocks, ca.blocks);
+  EXPECT_EQ(cc.candidates, ca.candidates);
+  const TraversalCounts ia = avx->count_intersect(rays, ha), ib = sse->count_intersect(rays, hb),
+                        ic = loaded->count_intersect(rays, hc);
+  EXPECT_LT(ia.nodes, ib.nodes);
+  EXPECT_EQ(ic.nodes, ia.nodes);
+  EXPECT_EQ(ic.blocks, ia.blocks);
   EXPECT_EQ(ia.hits, ib.hits);
+  EXPECT_EQ(ic.hits, ib.hits);
   EXPECT_GT(ib.hits, 100u);
 }
 

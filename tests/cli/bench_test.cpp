@@ -11,18 +11,24 @@
 namespace quadvis {
 namespace {
 
-// The mesh record's "qbvh_traversal": the counting pass over the timed AO rays (any hit and
+// The mesh record's "qbvh_traversal" (the 4-wide SSE4.1 loop) and, where the avx2 path ran,
+// "qbvh_traversal_wide8" (its 8-wide loop): the counting pass over the timed AO rays (any hit and
 // closest hit) and LOS segments, its hits those of the timed runs, its means its totals per ray.
-void expect_traversal_counts(const nlohmann::json& m) {
-  ASSERT_TRUE(m.contains("qbvh_traversal")) << m.dump(1);
-  const auto& t = m["qbvh_traversal"];
+void expect_traversal_record(const nlohmann::json& m, const std::string& key, const char* kernel, int node_width) {
+  ASSERT_TRUE(m.contains(key)) << m.dump(1);
+  const auto& t = m[key];
   const nlohmann::json* qbvh = nullptr;
   for (const auto& b : m["backends"])
     if (b["name"].get<std::string>().rfind("qbvh-", 0) == 0 && !qbvh) qbvh = &b;
   ASSERT_NE(qbvh, nullptr);
-  EXPECT_EQ(t["kernel"], "sse41");
+  EXPECT_EQ(t["kernel"], kernel);
+  EXPECT_EQ(t["node_width"], node_width);
   EXPECT_EQ(t["disagreements"], 0);
-  EXPECT_GT(t["mean_leaf_depth"].get<double>(), 1.0);
+  if (node_width == 4) {
+    EXPECT_GT(t["mean_leaf_depth"].get<double>(), 1.0);
+  } else {
+    EXPECT_FALSE(t.contains("mean_leaf_depth"));  // the 4-wide tree's: only in its record
+  }
   EXPECT_DOUBLE_EQ(t["ao_occluded_fraction"].get<double>(),
                    (*qbvh)["ao_occluded_hits"].get<double>() / m["ao_rays"].get<double>());
   const std::pair<const char*, const char*> workloads[] = {
@@ -40,6 +46,20 @@ void expect_traversal_counts(const nlohmann::json& m) {
     }
     EXPECT_GE(w["nodes_per_ray"].get<double>(), 1.0) << key;  // every ray tests the root
     EXPECT_DOUBLE_EQ(w["hit_fraction"].get<double>(), w["hits"].get<double>() / rays) << key;
+  }
+}
+
+void expect_traversal_counts(const nlohmann::json& m) {
+  expect_traversal_record(m, "qbvh_traversal", "sse41", 4);
+  bool avx2 = false;
+  for (const auto& b : m["backends"]) avx2 = avx2 || b["name"] == "qbvh-avx2";
+  if (avx2) {
+    expect_traversal_record(m, "qbvh_traversal_wide8", "avx2", 8);
+    // The same leaves in fewer, wider nodes: the 8-wide loop visits fewer nodes on these rays.
+    EXPECT_LT(m["qbvh_traversal_wide8"]["ao_any_hit"]["nodes"].get<double>(),
+              m["qbvh_traversal"]["ao_any_hit"]["nodes"].get<double>());
+  } else {
+    EXPECT_FALSE(m.contains("qbvh_traversal_wide8"));
   }
 }
 
@@ -69,7 +89,7 @@ TEST(CliBench, BackendsTraceIdenticalRaysAndAgreeRayByRay) {
     }
   }
   expect_traversal_counts(m);
-  EXPECT_NE(r.out.find("qbvh work per ray"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("qbvh work per ray (4-wide SSE4.1 loop"), std::string::npos) << r.out;
 }
 
 // --quiet prints nothing and still writes the quad-BVH's work per ray into the JSON; without the

@@ -288,10 +288,12 @@ std::size_t end_to_end(const std::string& path, const Mesh& mesh, double load_se
 }
 
 /// The quad-BVH's work per ray on the timed rays, from its counting kernels (Qbvh::count_occluded
-/// / count_intersect: the SSE4.1 single-ray loop compiled with counters; untimed, one thread): AO
-/// any hit, AO closest hit and LOS, with the tree's mean leaf depth, into the mesh's JSON record
-/// ("qbvh_traversal") and, unless quiet, a small table. Their answers must be the reference's
-/// (`ref_*`, the first backend's, as for every row); returns the rays that differ.
+/// / count_intersect: the single-ray loop of q's path compiled with counters, the SSE4.1 one over
+/// 4-wide nodes or the AVX2 one over 8-wide nodes; untimed, one thread): AO any hit, AO closest hit
+/// and LOS, with the tree's mean leaf depth, into the mesh's JSON record ("qbvh_traversal", or
+/// "qbvh_traversal_wide8" for the 8-wide loop) and, unless quiet, a small table. Their answers
+/// must be the reference's (`ref_*`, the first backend's, as for every row); returns the rays
+/// that differ.
 std::size_t traversal_counts(const std::string& path, const Qbvh& q, std::span<const Ray> ao, std::span<const Ray> los,
                              std::span<const std::uint8_t> ref_ao_occ, std::span<const Hit> ref_ao_hit,
                              std::span<const std::uint8_t> ref_los_occ, bool quiet, nlohmann::json& mesh_json) {
@@ -320,16 +322,25 @@ std::size_t traversal_counts(const std::string& path, const Qbvh& q, std::span<c
                           {"blocks_per_ray", c.blocks_per_ray()},
                           {"candidates_per_ray", c.candidates_per_ray()}};
   };
-  mesh_json["qbvh_traversal"] = {{"kernel", "sse41"},
-                                 {"mean_leaf_depth", q.stats().mean_leaf_depth},
-                                 {"ao_occluded_fraction", any.hit_fraction()},
-                                 {"ao_any_hit", record(any)},
-                                 {"ao_closest", record(closest)},
-                                 {"los", record(seg)},
-                                 {"disagreements", differ}};
+  const bool wide8 = any.node_width == 8;
+  nlohmann::json t = {{"kernel", wide8 ? "avx2" : "sse41"},
+                      {"node_width", any.node_width},
+                      {"ao_occluded_fraction", any.hit_fraction()},
+                      {"ao_any_hit", record(any)},
+                      {"ao_closest", record(closest)},
+                      {"los", record(seg)},
+                      {"disagreements", differ}};
+  // The quad-BVH's depth (BvhStats are the 4-wide tree's; the 8-wide nodes are fewer levels).
+  if (!wide8) t["mean_leaf_depth"] = q.stats().mean_leaf_depth;
+  mesh_json[wide8 ? "qbvh_traversal_wide8" : "qbvh_traversal"] = t;
   if (!quiet) {
-    fmt::print("  qbvh work per ray (SSE4.1 loop with counters, untimed): AO occluded {:.3f}, mean leaf depth {:.2f}\n",
-               any.hit_fraction(), q.stats().mean_leaf_depth);
+    if (wide8)
+      fmt::print("  qbvh work per ray (8-wide AVX2 loop with counters, untimed): AO occluded {:.3f}\n",
+                 any.hit_fraction());
+    else
+      fmt::print("  qbvh work per ray (4-wide SSE4.1 loop with counters, untimed): AO occluded {:.3f}, mean leaf "
+                 "depth {:.2f}\n",
+                 any.hit_fraction(), q.stats().mean_leaf_depth);
     fmt::print("  {:<20}{:>9}{:>9}{:>9}\n", "workload", "nodes", "blocks", "cand.");
     const auto line = [](const char* name, const TraversalCounts& c) {
       fmt::print("  {:<20}{:>9.2f}{:>9.2f}{:>9.3f}\n", name, c.nodes_per_ray(), c.blocks_per_ray(), c.candidates_per_ray());
@@ -337,8 +348,9 @@ std::size_t traversal_counts(const std::string& path, const Qbvh& q, std::span<c
     line("AO any hit", any);
     line("AO closest hit", closest);
     line("LOS", seg);
-    fmt::print("  (nodes = 4-wide slab tests, blocks = 4-wide triangle tests, cand. = lanes past the float sign test "
-               "and the skip rule, computed in double)\n");
+    fmt::print("  (nodes = {}-wide slab tests, blocks = 4-wide triangle tests, cand. = lanes past the float sign test "
+               "and the skip rule, computed in double)\n",
+               any.node_width);
   }
   return differ;
 }
@@ -499,12 +511,14 @@ int run_bench(const BenchOptions& opt) {
                  "mesh's arrays, {:.1f} B/tri here, which every tracer needs beside it)\n",
                  double(mesh_bytes(mesh)) / double(std::max<std::size_t>(1, mesh.triangle_count())));
     }
-    // The quad-BVH's work per ray, on the rays just timed (every qbvh row built the same tree).
-    for (const Backend& b : backends)
-      if (const auto q = std::dynamic_pointer_cast<const Qbvh>(b.tracer)) {
-        if (traversal_counts(path, *q, ao, los, ref_ao_occ, ref_ao_hit, ref_los_occ, opt.quiet, mesh_json)) status = 1;
-        break;
-      }
+    // The quad-BVH's work per ray, on the rays just timed (every qbvh row built the same tree): the
+    // 4-wide loop's, and the avx2 path's 8-wide loop's where it ran.
+    for (const bool wide8 : {false, true})
+      for (const Backend& b : backends)
+        if (const auto q = std::dynamic_pointer_cast<const Qbvh>(b.tracer); q && (q->isa() == Isa::avx2) == wide8) {
+          if (traversal_counts(path, *q, ao, los, ref_ao_occ, ref_ao_hit, ref_los_occ, opt.quiet, mesh_json)) status = 1;
+          break;
+        }
     backends.clear();  // before the end-to-end jobs build their own
     if (opt.end_to_end && end_to_end(path, mesh, load_seconds, opt.samples, opt.quiet, mesh_json)) status = 1;
     record["meshes"].push_back(mesh_json);

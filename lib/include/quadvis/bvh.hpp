@@ -65,11 +65,12 @@ struct BvhStats {
 /// The work of the quad-BVH's single-ray loop over a batch of rays (Qbvh::count_occluded,
 /// count_intersect): totals over `rays`, and the per-ray means. A diagnostic, what README's
 /// "Where the time goes" reports: the loop is the timed kernels' own, compiled a second time
-/// with counters, so the answers, traversal order and tree are theirs.
+/// with counters, so the answers, traversal order and nodes are theirs.
 struct TraversalCounts {
   std::size_t rays = 0;
   std::size_t hits = 0;            ///< rays occluded (count_occluded) or hit (count_intersect)
-  std::uint64_t nodes = 0;         ///< inner nodes visited: 4-wide slab tests, the root's included
+  unsigned node_width = 4;         ///< the nodes walked: 4 (the quad-BVH's) or 8 (the avx2 path's)
+  std::uint64_t nodes = 0;         ///< inner nodes visited: slab tests of node_width boxes, the root's included
   std::uint64_t blocks = 0;        ///< Tri4 blocks tested: 4-wide triangle tests
   /// Triangle lanes past the float sign test and the skip rule: the lanes whose edge functions,
   /// t (and for closest hit u, v) the test computes in double, a leaf's padding lanes (its
@@ -122,10 +123,10 @@ public:
   /// origin and skip rule are traced as packets of 8.
   void occluded_from_origin(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
   void intersect(std::span<const Ray> rays, std::span<Hit> out) const override;
-  /// Diagnostics, untimed: occluded() and intersect() through a counting copy of the SSE4.1
-  /// single-ray loop over the 4-wide nodes (whatever isa() is; every path gives the same answers;
-  /// a tree built on avx2 makes its 4-wide nodes back for it), writing the same answers to `out`
-  /// and returning the work it did (TraversalCounts). Single-threaded.
+  /// Diagnostics, untimed: occluded() and intersect() through a counting copy of the single-ray
+  /// loop isa() traces with: on avx2 the AVX2 loop over the 8-wide nodes, else the SSE4.1 loop
+  /// over the 4-wide ones (the scalar path's visiting order is the same; TraversalCounts::node_width
+  /// says which), writing the same answers to `out` and returning the work it did. Single-threaded.
   TraversalCounts count_occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const;
   TraversalCounts count_intersect(std::span<const Ray> rays, std::span<Hit> out) const;
   std::string name() const override;

@@ -4,8 +4,6 @@
 #include "bvh/traverse.hpp"
 #include "simd/vfloat4_sse41.hpp"
 
-#include <quadvis/bvh.hpp>
-
 namespace quadvis::bvh {
 namespace {
 void occluded_sse41(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
@@ -18,28 +16,8 @@ void intersect_sse41(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t
 const KernelTable kKernelsSse41{&occluded_sse41, &intersect_sse41, &occluded_sse41};
 
 // The counting copies of the two loops above (traverse.hpp, Counters = KernelCounts), for
-// Qbvh::count_occluded / count_intersect; declared where those are defined (qbvh_tracer.cpp).
-// Separate instantiations: the loops above are compiled without counters.
-namespace {
-void add_counts(TraversalCounts& counts, const KernelCounts& c, std::size_t rays) {
-  counts.rays += rays;
-  counts.nodes += c.nodes;
-  counts.blocks += c.blocks;
-  counts.candidates += c.candidates;
-}
-}  // namespace
-
-void count_occluded_sse41(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n,
-                          TraversalCounts& counts) {
-  KernelCounts c;
-  occluded_batch_counted<simd::Sse41>(bvh, rays, out, n, c);
-  add_counts(counts, c, n);
-  for (std::size_t i = 0; i < n; ++i) counts.hits += out[i];
-}
-void count_intersect_sse41(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n, TraversalCounts& counts) {
-  KernelCounts c;
-  intersect_batch_counted<simd::Sse41>(bvh, rays, out, n, c);
-  add_counts(counts, c, n);
-  for (std::size_t i = 0; i < n; ++i) counts.hits += out[i].hit();
-}
+// Qbvh::count_occluded / count_intersect on the 4-wide nodes. Separate instantiations: the loops
+// above are compiled without counters.
+const CountingKernels kCountingSse41{&occluded_batch_counted<simd::Sse41, Wide4<simd::Sse41>>,
+                                     &intersect_batch_counted<simd::Sse41, Wide4<simd::Sse41>>};
 }  // namespace quadvis::bvh

@@ -143,39 +143,52 @@ std::string Qbvh::name() const { return std::string("qbvh-") + isa_name(impl_->i
 const BvhStats& Qbvh::stats() const { return impl_->stats; }
 Isa Qbvh::isa() const { return impl_->isa; }
 
-// The counting kernels (kernels_sse41.cpp; traverse.hpp's loops with KernelCounts): answers in
-// `out`, the rays and their work added to `counts`.
-namespace bvh {
-void count_occluded_sse41(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n,
-                          TraversalCounts& counts);
-void count_intersect_sse41(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n, TraversalCounts& counts);
-}  // namespace bvh
-
 namespace {
-/// `q`'s view with its 4-wide nodes (`four`, which keeps those it had to make): what the counting
-/// kernels walk on any path.
-bvh::QbvhView four_wide_view(const Qbvh::Impl& q, bvh::FourWideNodes& four) {
+/// The loop `q`'s single-ray kernels run, with counters, and the view it walks: on avx2 the 8-wide
+/// loop over its 8-wide nodes; on scalar and sse41 the SSE4.1 loop over the 4-wide nodes (the
+/// scalar reference's visiting order is the same), which `four` keeps when they had to be made.
+struct CountingPath {
+  const bvh::CountingKernels* kernels;
+  bvh::QbvhView view;
+  unsigned node_width;
+};
+CountingPath counting_path(const Qbvh::Impl& q, bvh::FourWideNodes& four) {
+  if (q.isa == Isa::avx2) return {&bvh::kCountingAvx2, q.view, 8};
   four = bvh::four_wide(q);
   bvh::QbvhView view = q.view;
   view.nodes = four.nodes.empty() ? nullptr : four.nodes.data();
-  return view;
+  return {&bvh::kCountingSse41, view, 4};
+}
+
+TraversalCounts counts_of(const bvh::KernelCounts& c, std::size_t rays, std::size_t hits, unsigned node_width) {
+  TraversalCounts t;
+  t.rays = rays;
+  t.hits = hits;
+  t.nodes = c.nodes;
+  t.blocks = c.blocks;
+  t.candidates = c.candidates;
+  t.node_width = node_width;
+  return t;
 }
 }  // namespace
 
 TraversalCounts Qbvh::count_occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const {
   if (out.size() != rays.size()) throw std::invalid_argument("count_occluded: output size differs from ray count");
-  TraversalCounts counts;
   bvh::FourWideNodes four;
-  bvh::count_occluded_sse41(four_wide_view(*impl_, four), rays.data(), out.data(), rays.size(), counts);
-  return counts;
+  const CountingPath path = counting_path(*impl_, four);
+  bvh::KernelCounts c;
+  path.kernels->occluded(path.view, rays.data(), out.data(), rays.size(), c);
+  return counts_of(c, rays.size(), std::size_t(std::count(out.begin(), out.end(), std::uint8_t(1))), path.node_width);
 }
 
 TraversalCounts Qbvh::count_intersect(std::span<const Ray> rays, std::span<Hit> out) const {
   if (out.size() != rays.size()) throw std::invalid_argument("count_intersect: output size differs from ray count");
-  TraversalCounts counts;
   bvh::FourWideNodes four;
-  bvh::count_intersect_sse41(four_wide_view(*impl_, four), rays.data(), out.data(), rays.size(), counts);
-  return counts;
+  const CountingPath path = counting_path(*impl_, four);
+  bvh::KernelCounts c;
+  path.kernels->intersect(path.view, rays.data(), out.data(), rays.size(), c);
+  return counts_of(c, rays.size(), std::size_t(std::count_if(out.begin(), out.end(), [](const Hit& h) { return h.hit(); })),
+                   path.node_width);
 }
 
 }  // namespace quadvis

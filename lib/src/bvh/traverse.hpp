@@ -31,18 +31,15 @@ inline constexpr float kRobustFarScale = 1.0f + 2.0f * (3.0f * kUnitRoundoff / (
 /// The Counters policy of trace_from and triangle_test_relative: NoCounters (the default, what
 /// every timed kernel instantiates) counts nothing, and the loops only touch a counter under
 /// `if constexpr (Counters::enabled)`, so the code they compile to is that of the loop without
-/// counters. KernelCounts (kernels_sse41.cpp's counting kernels only) adds up, over the rays
-/// traced: inner nodes visited (box_test calls, the root included), Tri4 blocks tested
-/// (triangle_test calls) and candidate lanes: lanes past the float sign test and the skip rule,
-/// the ones the double path takes (a leaf's padding lanes, Tri4, included). Closest hit computes
-/// every one; any hit stops at a block's first hit, so for it they bound the double work from
-/// above (on armadillo's AO rays 0.181 a ray against 0.172 computed).
+/// counters. KernelCounts (wide_node.hpp; the counting kernels of kernels_sse41.cpp and
+/// kernels_avx2.cpp only) adds up, over the rays traced: inner nodes visited (box_test calls, the
+/// root included), Tri4 blocks tested (triangle_test calls) and candidate lanes: lanes past the
+/// float sign test and the skip rule, the ones the double path takes (a leaf's padding lanes,
+/// Tri4, included). Closest hit computes every one; any hit stops at a block's first hit, so for
+/// it they bound the double work from above (on armadillo's AO rays 0.181 a ray against 0.172
+/// computed).
 struct NoCounters {
   static constexpr bool enabled = false;
-};
-struct KernelCounts {
-  static constexpr bool enabled = true;
-  std::uint64_t nodes = 0, blocks = 0, candidates = 0;
 };
 
 /// What box_test needs of a ray, for nodes of type Node (WideNode4 or WideNode8) tested in VF lanes.
@@ -469,19 +466,19 @@ void intersect_batch(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t
 }
 
 /// occluded_batch and intersect_batch with counters (KernelCounts): the same answers, and the work
-/// of the loop added to `counts`. Instantiated only by kernels_sse41.cpp, for the untimed
-/// diagnostic Qbvh::count_occluded / count_intersect.
-template <class Isa>
+/// of the loop added to `counts`. Instantiated by kernels_sse41.cpp (4-wide) and kernels_avx2.cpp
+/// (8-wide) only, for the untimed diagnostic Qbvh::count_occluded / count_intersect.
+template <class Isa, class Wide>
 void occluded_batch_counted(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n,
                             KernelCounts& counts) {
-  for (std::size_t i = 0; i < n; ++i) out[i] = trace_from_root<Isa, true, Wide4<Isa>>(bvh, rays[i], nullptr, &counts) ? 1 : 0;
+  for (std::size_t i = 0; i < n; ++i) out[i] = trace_from_root<Isa, true, Wide>(bvh, rays[i], nullptr, &counts) ? 1 : 0;
 }
 
-template <class Isa>
+template <class Isa, class Wide>
 void intersect_batch_counted(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n, KernelCounts& counts) {
   for (std::size_t i = 0; i < n; ++i) {
     Hit h;
-    if (!trace_from_root<Isa, false, Wide4<Isa>>(bvh, rays[i], &h, &counts)) h = Hit{};
+    if (!trace_from_root<Isa, false, Wide>(bvh, rays[i], &h, &counts)) h = Hit{};
     out[i] = h;
   }
 }

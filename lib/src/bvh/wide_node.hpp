@@ -103,4 +103,21 @@ extern const KernelTable kKernelsScalar;
 extern const KernelTable kKernelsSse41;
 extern const KernelTable kKernelsAvx2;
 
+/// The Counters policy of traverse.hpp's loops that counts their work (see NoCounters there).
+struct KernelCounts {
+  static constexpr bool enabled = true;
+  std::uint64_t nodes = 0, blocks = 0, candidates = 0;
+};
+
+/// The counting kernels, for the untimed Qbvh::count_occluded / count_intersect: the single-ray
+/// loops compiled with KernelCounts, giving the same answers in `out` and adding their work to
+/// `counts`. kernels_sse41.cpp's walk the 4-wide nodes (QbvhView::nodes), kernels_avx2.cpp's the
+/// 8-wide ones (QbvhView::nodes8), each the loop of its timed single-ray kernels.
+struct CountingKernels {
+  void (*occluded)(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n, KernelCounts& counts);
+  void (*intersect)(const QbvhView& bvh, const Ray* rays, Hit* out, std::size_t n, KernelCounts& counts);
+};
+extern const CountingKernels kCountingSse41;
+extern const CountingKernels kCountingAvx2;
+
 }  // namespace quadvis::bvh
