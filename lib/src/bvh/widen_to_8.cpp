@@ -26,41 +26,58 @@ int slots_of(const WideNode4& n, Slot* out) {
   return count;
 }
 
+int children_of(const WideNode4& n) {
+  int count = 0;
+  for (int i = 0; i < 4; ++i) count += n.child[i] != kEmptySlot;
+  return count;
+}
+
 struct Widener {
   std::span<const WideNode4> in;
   BigVector<WideNode8>& out;
 
   std::uint32_t widen(std::uint32_t index) {
     Slot slots[8];
+    // Per slot: its box's area and, for an inner child, its node's child count (0 for a leaf),
+    // worked out once when the slot is filled.
+    float area[8];
+    int kids[8];
+    const auto prepare = [&](int i) {
+      const bool inner = !(slots[i].child & kLeafBit);
+      kids[i] = inner ? children_of(in[slots[i].child]) : 0;
+      area[i] = inner ? half_area(slots[i]) : 0.0f;
+    };
     int n = slots_of(in[index], slots);
+    for (int i = 0; i < n; ++i) prepare(i);
     std::uint8_t parent[8] = {};
     std::uint8_t opened_nodes = 0;
     for (;;) {
+      // The first slot of the largest area among the inner children that can be opened. A node of
+      // one child (which a .qbvh file may hold; collapse_to_wide makes none) is not opened: so
+      // every opening adds a slot, and a node opens at most seven (its treelet ids).
       int widest = -1;
       float widest_area = -1.0f;
-      Slot opened[4];
-      int opened_count = 0;
-      for (int i = 0; i < n; ++i) {
-        if (slots[i].child & kLeafBit) continue;
-        const float area = half_area(slots[i]);
-        if (area <= widest_area) continue;
-        Slot kids[4];
-        const int k = slots_of(in[slots[i].child], kids);
-        // A node of one child (which a .qbvh file may hold; collapse_to_wide makes none) is not
-        // opened: so every opening adds a slot, and a node opens at most seven (its treelet ids).
-        if (k < 2 || n - 1 + k > 8) continue;
-        widest = i;
-        widest_area = area;
-        opened_count = k;
-        for (int j = 0; j < k; ++j) opened[j] = kids[j];
-      }
+      for (int i = 0; i < n; ++i)
+        if (kids[i] >= 2 && n - 1 + kids[i] <= 8 && area[i] > widest_area) {
+          widest = i;
+          widest_area = area[i];
+        }
       if (widest < 0) break;
+      Slot opened[4];
+      const int k = slots_of(in[slots[widest].child], opened);
       parent[++opened_nodes] = slots[widest].owner;
-      for (int j = 0; j < opened_count; ++j) opened[j].owner = opened_nodes;
+      for (int j = 0; j < k; ++j) opened[j].owner = opened_nodes;
       // The opened child's children take its slot, the slots after it move up.
-      for (int i = n - 1; i > widest; --i) slots[i + opened_count - 1] = slots[i];
-      for (int j = 0; j < opened_count; ++j) slots[widest + j] = opened[j];
-      n += opened_count - 1;
+      for (int i = n - 1; i > widest; --i) {
+        slots[i + k - 1] = slots[i];
+        area[i + k - 1] = area[i];
+        kids[i + k - 1] = kids[i];
+      }
+      for (int j = 0; j < k; ++j) {
+        slots[widest + j] = opened[j];
+        prepare(widest + j);
+      }
+      n += k - 1;
     }
     const std::uint32_t self = std::uint32_t(out.size());
     out.emplace_back();
