@@ -54,7 +54,7 @@ struct BvhStats {
   /// (0 on the other paths, and for Bvh2).
   std::size_t wide8_node_bytes = 0;
   /// Whether the tracer keeps the node_bytes: false for a Qbvh built on avx2, which lets its 4-wide
-  /// nodes go once the 8-wide ones are made (and makes them back from those to save or count).
+  /// nodes go once the 8-wide ones are made (and makes them back from those to save).
   bool holds_nodes = true;
   /// What the tracer holds to trace: the nodes it keeps and the triangle blocks.
   std::size_t tracer_bytes() const { return (holds_nodes ? node_bytes : 0) + wide8_node_bytes + triangle_bytes; }

@@ -144,20 +144,17 @@ const BvhStats& Qbvh::stats() const { return impl_->stats; }
 Isa Qbvh::isa() const { return impl_->isa; }
 
 namespace {
-/// The loop `q`'s single-ray kernels run, with counters, and the view it walks: on avx2 the 8-wide
-/// loop over its 8-wide nodes; on scalar and sse41 the SSE4.1 loop over the 4-wide nodes (the
-/// scalar reference's visiting order is the same), which `four` keeps when they had to be made.
+/// The counting copy of the loop `q`'s single-ray kernels run: on avx2 the 8-wide loop over its
+/// 8-wide nodes; on scalar and sse41 the SSE4.1 loop over its 4-wide nodes (the scalar reference
+/// visits in the same order). Only a tree built on avx2 lets its 4-wide nodes go, and it counts
+/// on its 8-wide ones.
 struct CountingPath {
   const bvh::CountingKernels* kernels;
-  bvh::QbvhView view;
   unsigned node_width;
 };
-CountingPath counting_path(const Qbvh::Impl& q, bvh::FourWideNodes& four) {
-  if (q.isa == Isa::avx2) return {&bvh::kCountingAvx2, q.view, 8};
-  four = bvh::four_wide(q);
-  bvh::QbvhView view = q.view;
-  view.nodes = four.nodes.empty() ? nullptr : four.nodes.data();
-  return {&bvh::kCountingSse41, view, 4};
+CountingPath counting_path(const Qbvh::Impl& q) {
+  if (q.isa == Isa::avx2) return {&bvh::kCountingAvx2, 8};
+  return {&bvh::kCountingSse41, 4};
 }
 
 TraversalCounts counts_of(const bvh::KernelCounts& c, std::size_t rays, std::size_t hits, unsigned node_width) {
@@ -174,19 +171,17 @@ TraversalCounts counts_of(const bvh::KernelCounts& c, std::size_t rays, std::siz
 
 TraversalCounts Qbvh::count_occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const {
   if (out.size() != rays.size()) throw std::invalid_argument("count_occluded: output size differs from ray count");
-  bvh::FourWideNodes four;
-  const CountingPath path = counting_path(*impl_, four);
+  const CountingPath path = counting_path(*impl_);
   bvh::KernelCounts c;
-  path.kernels->occluded(path.view, rays.data(), out.data(), rays.size(), c);
+  path.kernels->occluded(impl_->view, rays.data(), out.data(), rays.size(), c);
   return counts_of(c, rays.size(), std::size_t(std::count(out.begin(), out.end(), std::uint8_t(1))), path.node_width);
 }
 
 TraversalCounts Qbvh::count_intersect(std::span<const Ray> rays, std::span<Hit> out) const {
   if (out.size() != rays.size()) throw std::invalid_argument("count_intersect: output size differs from ray count");
-  bvh::FourWideNodes four;
-  const CountingPath path = counting_path(*impl_, four);
+  const CountingPath path = counting_path(*impl_);
   bvh::KernelCounts c;
-  path.kernels->intersect(path.view, rays.data(), out.data(), rays.size(), c);
+  path.kernels->intersect(impl_->view, rays.data(), out.data(), rays.size(), c);
   return counts_of(c, rays.size(), std::size_t(std::count_if(out.begin(), out.end(), [](const Hit& h) { return h.hit(); })),
                    path.node_width);
 }
