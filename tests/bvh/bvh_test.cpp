@@ -5,8 +5,10 @@
 #include "support/meshes.hpp"
 #include "support/rays.hpp"
 #include "support/real_meshes.hpp"
+#include "support/run.hpp"
 #include "support/tracers.hpp"
 
+#include <quadvis/bvh_file.hpp>
 #include <quadvis/error.hpp>
 #include <quadvis/io.hpp>
 #include <quadvis/scenes.hpp>
@@ -17,6 +19,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <limits>
 
 namespace quadvis {
@@ -405,6 +408,30 @@ TEST(Builder, CoincidentCentroidsStillSplitIntoSmallLeaves) {
   EXPECT_LE(q->stats().mean_leaf_size, 4.0);
   const Hit h = q->intersect(ray({0.2f, 0.2f, 1.0f}, {0, 0, -1}));
   EXPECT_EQ(h.triangle, 0u);  // ties broken by the lower id
+}
+
+// A path this CPU cannot run is refused with an error, not run into an illegal instruction: for a
+// build and for a load. (On a CPU with every path only the unknown value is refused.)
+TEST(Isa, APathThisCpuCannotRunIsRefused) {
+  const Mesh mesh = scenes::icosphere(1);
+  const test::TempDir dir;
+  save_qbvh(*Qbvh::build(mesh, {}, Isa::scalar), dir / "t.qbvh");
+  for (const Isa isa : {Isa::scalar, Isa::sse41, Isa::avx2, Isa(7)}) {
+    if (test::has_isa(isa)) {
+      EXPECT_EQ(Qbvh::build(mesh, {}, isa)->isa(), isa);
+      EXPECT_EQ(load_qbvh(mesh, dir / "t.qbvh", isa)->isa(), isa);
+      continue;
+    }
+    for (const auto& make : {std::function<void()>([&] { (void)Qbvh::build(mesh, {}, isa); }),
+                             std::function<void()>([&] { (void)load_qbvh(mesh, dir / "t.qbvh", isa); })}) {
+      try {
+        make();
+        ADD_FAILURE() << "expected std::invalid_argument for " << isa_name(isa);
+      } catch (const std::invalid_argument& e) {
+        EXPECT_NE(std::string(e.what()).find("kernels cannot run on this CPU"), std::string::npos) << e.what();
+      }
+    }
+  }
 }
 
 TEST(Isa, EnvironmentForcesThePathAndRejectsUnknownNames) {

@@ -4,13 +4,13 @@
 // from traverse.hpp's loop).
 #include "support/meshes.hpp"
 #include "support/rays.hpp"
+#include "support/tracers.hpp"
 
 #include <quadvis/bvh.hpp>
 #include <quadvis/scenes.hpp>
 
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <bit>
 #include <cstdint>
 #include <map>
@@ -287,11 +287,10 @@ TEST(TraversalCounts, ARayThroughOneLeafVisitsTheNodesOnItsPath) {
 // The same row on the avx2 path, whose loop walks the 8-wide nodes (widen_to_8.hpp) and which
 // counts those. The quad-BVH is a root of four inner children of four leaves each (depth 2 above);
 // the 8-wide root takes the four and opens one (their boxes are alike, 31 x 1 x 0, so the first
-// of the largest), whose four leaves fit beside the other three; then no other fits (3 + 4 - 1 + 3
+// of the largest), whose four leaves fit beside the other three; then no other fits (7 - 1 + 4 = 10
 // > 8). So four triangles lie one 8-wide node deep and twelve two: 28 nodes in all.
 TEST(TraversalCounts, TheAvx2PathCountsItsEightWideNodes) {
-  const std::vector<Isa> isas = available_isas();
-  if (std::find(isas.begin(), isas.end(), Isa::avx2) == isas.end()) GTEST_SKIP() << "no AVX2 on this CPU";
+  if (!test::has_isa(Isa::avx2)) GTEST_SKIP() << "no AVX2 on this CPU";
   const Mesh mesh = row_of_sixteen();
   BuildOptions options;
   options.max_leaf_size = 1;
@@ -314,9 +313,10 @@ TEST(TraversalCounts, TheAvx2PathCountsItsEightWideNodes) {
   }
   EXPECT_EQ(triangles_at_depth, (std::map<std::uint64_t, int>{{1, 4}, {2, 12}}));
   EXPECT_EQ(total, 28u);
-  // The 4-wide loop on the same rays: every triangle two nodes deep.
-  EXPECT_EQ(count(*four, down_from(0.25f, 0.25f, 1.0f)).any.node_width, 4u);
-  EXPECT_EQ(count(*four, down_from(0.25f, 0.25f, 1.0f)).any.nodes, 2u);
+  // The 4-wide loop on the same ray: two nodes deep.
+  const Counted on_four = count(*four, down_from(0.25f, 0.25f, 1.0f));
+  EXPECT_EQ(on_four.any.node_width, 4u);
+  EXPECT_EQ(on_four.any.nodes, 2u);
 }
 
 TEST(TraversalCounts, EmptyBatchIsZeroAndMismatchedOutputThrows) {

@@ -13,6 +13,7 @@
 #include "support/real_meshes.hpp"
 #include "support/rays.hpp"
 #include "support/run.hpp"
+#include "support/tracers.hpp"
 
 #include <quadvis/bvh.hpp>
 #include <quadvis/bvh_file.hpp>
@@ -217,6 +218,16 @@ TEST(WidenTo8, NarrowingGivesTheQuadBvhBackBitForBit) {
   std::vector<Mesh> meshes;
   for (const std::size_t n : {1ul, 2ul, 5ul, 37ul, 700ul, 9000ul}) meshes.push_back(test::random_soup(n, n + 1));
   meshes.push_back(test::seam_scene(12).mesh);
+  {  // boxes wider than FLT_MAX along x and flat in z: their half areas are inf·0 = NaN
+    std::vector<Vec3f> p;
+    std::vector<Triangle> t;
+    for (std::uint32_t i = 0; i < 300; ++i) {
+      const float y = float(i % 60), z = float(i / 60);
+      p.insert(p.end(), {{-3e38f, y, z}, {3e38f, y, z}, {0.0f, y + 0.5f, z}});
+      t.push_back({3 * i, 3 * i + 1, 3 * i + 2});
+    }
+    meshes.push_back(test::make_mesh(p, t));
+  }
   int nested = 0;  // 8-wide nodes in which a child of an opened child was opened too
   for (const Mesh& mesh : meshes)
     for (const unsigned leaf : {1u, 4u, 7u, 16u}) {
@@ -248,8 +259,7 @@ TEST(WidenTo8, QbvhBuiltOnAvx2HoldsOnlyTheEightWideNodesSavesAsTheQuadBvhAndCoun
   EXPECT_EQ(sse->stats().wide8_node_bytes, 0u);
   EXPECT_TRUE(sse->stats().holds_nodes);
   EXPECT_EQ(sse->stats().tracer_bytes(), sse->stats().node_bytes + sse->stats().triangle_bytes);
-  const std::vector<Isa> isas = available_isas();
-  if (std::find(isas.begin(), isas.end(), Isa::avx2) == isas.end()) GTEST_SKIP() << "this CPU has no AVX2";
+  if (!test::has_isa(Isa::avx2)) GTEST_SKIP() << "this CPU has no AVX2";
   const auto avx = Qbvh::build(mesh, {}, Isa::avx2);
   EXPECT_EQ(avx->stats().wide8_node_bytes, bvh::widen_to_8(quad_bvh(mesh).nodes).size() * sizeof(WideNode8));
   EXPECT_EQ(avx->stats().node_bytes, sse->stats().node_bytes);  // the quad-BVH's shape, as on sse41
@@ -262,7 +272,8 @@ TEST(WidenTo8, QbvhBuiltOnAvx2HoldsOnlyTheEightWideNodesSavesAsTheQuadBvhAndCoun
   save_qbvh(*sse, dir / "sse.qbvh");
   save_qbvh(*avx, dir / "avx.qbvh");
   EXPECT_EQ(file_bytes(dir / "avx.qbvh"), file_bytes(dir / "sse.qbvh"));
-  // Counted, it walks its 8-wide nodes: the same answers in fewer node visits; and that file,
+  // Counted, it walks its 8-wide nodes: the same answers in fewer node visits (measured on these
+  // seeded rays; any hit visits in another order, so it is no law); and that file,
   // loaded on avx2 (widened from the mapped 4-wide nodes), does the very same work.
   const auto loaded = load_qbvh(mesh, dir / "sse.qbvh", Isa::avx2);
   const std::vector<Ray> rays = test::random_rays(mesh, 3000, 4);
@@ -283,6 +294,12 @@ TEST(WidenTo8, QbvhBuiltOnAvx2HoldsOnlyTheEightWideNodesSavesAsTheQuadBvhAndCoun
   EXPECT_LT(ia.nodes, ib.nodes);
   EXPECT_EQ(ic.nodes, ia.nodes);
   EXPECT_EQ(ic.blocks, ia.blocks);
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    ASSERT_EQ(ha[i].triangle, hb[i].triangle) << "ray " << i;
+    ASSERT_EQ(ha[i].t, hb[i].t) << "ray " << i;
+    ASSERT_EQ(hc[i].triangle, hb[i].triangle) << "ray " << i;
+    ASSERT_EQ(hc[i].t, hb[i].t) << "ray " << i;
+  }
   EXPECT_EQ(ia.hits, ib.hits);
   EXPECT_EQ(ic.hits, ib.hits);
   EXPECT_GT(ib.hits, 100u);

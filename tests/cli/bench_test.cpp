@@ -55,7 +55,8 @@ void expect_traversal_counts(const nlohmann::json& m) {
   for (const auto& b : m["backends"]) avx2 = avx2 || b["name"] == "qbvh-avx2";
   if (avx2) {
     expect_traversal_record(m, "qbvh_traversal_wide8", "avx2", 8);
-    // The same leaves in fewer, wider nodes: the 8-wide loop visits fewer nodes on these rays.
+    // The same leaves in fewer, wider nodes: the 8-wide loop visits fewer nodes on these rays
+    // (measured, not a law: any hit visits in another order; these rays are seeded).
     EXPECT_LT(m["qbvh_traversal_wide8"]["ao_any_hit"]["nodes"].get<double>(),
               m["qbvh_traversal"]["ao_any_hit"]["nodes"].get<double>());
   } else {
@@ -90,6 +91,9 @@ TEST(CliBench, BackendsTraceIdenticalRaysAndAgreeRayByRay) {
   }
   expect_traversal_counts(m);
   EXPECT_NE(r.out.find("qbvh work per ray (4-wide SSE4.1 loop"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("qbvh work per ray (8-wide AVX2 loop") != std::string::npos,
+            m.contains("qbvh_traversal_wide8"))
+      << r.out;
 }
 
 // --quiet prints nothing and still writes the quad-BVH's work per ray into the JSON; without the

@@ -290,7 +290,7 @@ std::size_t end_to_end(const std::string& path, const Mesh& mesh, double load_se
 /// The quad-BVH's work per ray on the timed rays, from its counting kernels (Qbvh::count_occluded
 /// / count_intersect: the single-ray loop of q's path compiled with counters, the SSE4.1 one over
 /// 4-wide nodes or the AVX2 one over 8-wide nodes; untimed, one thread): AO any hit, AO closest hit
-/// and LOS, with the tree's mean leaf depth, into the mesh's JSON record ("qbvh_traversal", or
+/// and LOS, into the mesh's JSON record ("qbvh_traversal", with the tree's mean leaf depth, or
 /// "qbvh_traversal_wide8" for the 8-wide loop) and, unless quiet, a small table. Their answers
 /// must be the reference's (`ref_*`, the first backend's, as for every row); returns the rays
 /// that differ.

@@ -113,6 +113,7 @@ private:
 /// the tracer.
 class Qbvh final : public Tracer {
 public:
+  /// Throws std::invalid_argument for an `isa` this CPU cannot run (not in available_isas()).
   static std::unique_ptr<Qbvh> build(const Mesh& mesh, const BuildOptions& options = {},
                                      Isa isa = default_isa());
   ~Qbvh() override;

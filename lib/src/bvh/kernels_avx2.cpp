@@ -2,8 +2,9 @@
 // AVX2 (available_isas): single rays walk the 8-wide nodes (QbvhView::nodes8, widen_to_8.hpp),
 // eight child boxes in one __m256 slab test, and the quad-BVH's Tri4 blocks in __m128 lanes;
 // occluded_from_origin traces 8-ray packets in __m256 lanes over the 8-wide nodes
-// (traverse_packet.hpp); kCountingAvx2 is the single-ray loop again, with counters. Everything instantiated here is over the Avx2 tag, so no AVX-encoded
-// copy of a template shared with the SSE path exists (the linker keeps one copy of each).
+// (traverse_packet.hpp); kCountingAvx2 is the single-ray loop again, with counters. Everything
+// instantiated here is over the Avx2 tag, so no AVX-encoded copy of a template shared with the
+// SSE path exists (the linker keeps one copy of each).
 // -mavx2 does not enable FMA, and -ffp-contract=off holds here as everywhere: no contraction.
 #include "bvh/traverse.hpp"
 #include "bvh/traverse_packet.hpp"

@@ -50,7 +50,7 @@ namespace bvh {
 std::uint64_t mesh_fingerprint(std::span<const Vec3f> positions, std::span<const Triangle> triangles);
 /// The tree's shape (build_ms left 0): node_bytes and triangle_bytes from the counts.
 BvhStats wide_stats(std::span<const WideNode4> nodes, std::size_t blocks, std::size_t triangles);
-/// The kernels of `isa`.
+/// The kernels of `isa`; throws std::invalid_argument for a path this CPU cannot run.
 const KernelTable& kernels_for(Isa isa);
 /// Makes `q` (its view over nodes and blocks set) trace with `isa`: its kernels, and for avx2 the
 /// 8-wide nodes widened from its 4-wide ones (q.nodes8, view.nodes8).

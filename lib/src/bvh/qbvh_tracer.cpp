@@ -60,6 +60,10 @@ BvhStats bvh::wide_stats(std::span<const bvh::WideNode4> nodes, std::size_t bloc
 }
 
 const bvh::KernelTable& bvh::kernels_for(Isa isa) {
+  const std::vector<Isa> isas = available_isas();
+  if (std::find(isas.begin(), isas.end(), isa) == isas.end())
+    throw std::invalid_argument(std::string("Qbvh: the ") + isa_name(isa) +
+                                " kernels cannot run on this CPU (available_isas() lists those that can)");
   switch (isa) {
     case Isa::scalar: return bvh::kKernelsScalar;
     case Isa::sse41: return bvh::kKernelsSse41;
@@ -93,6 +97,7 @@ Qbvh::~Qbvh() = default;
 
 std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options, Isa isa) {
   const auto start = std::chrono::steady_clock::now();
+  (void)bvh::kernels_for(isa);  // a path this CPU cannot run is refused before the work
   auto impl = std::make_unique<Impl>();
   std::size_t triangles = 0;
   {  // the primitives and the binary tree are freed before the 8-wide nodes are made

@@ -58,7 +58,7 @@ struct Widener {
       int widest = -1;
       float widest_area = -1.0f;
       for (int i = 0; i < n; ++i)
-        if (kids[i] >= 2 && n - 1 + kids[i] <= 8 && area[i] > widest_area) {
+        if (kids[i] >= 2 && n - 1 + kids[i] <= 8 && !(area[i] <= widest_area)) {  // a NaN area as the first
           widest = i;
           widest_area = area[i];
         }
