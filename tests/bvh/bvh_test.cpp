@@ -417,7 +417,7 @@ TEST(Isa, APathThisCpuCannotRunIsRefused) {
   const test::TempDir dir;
   save_qbvh(*Qbvh::build(mesh, {}, Isa::scalar), dir / "t.qbvh");
   for (const Isa isa : {Isa::scalar, Isa::sse41, Isa::avx2, Isa(7)}) {
-    if (test::has_isa(isa)) {
+    if (isa_available(isa)) {
       EXPECT_EQ(Qbvh::build(mesh, {}, isa)->isa(), isa);
       EXPECT_EQ(load_qbvh(mesh, dir / "t.qbvh", isa)->isa(), isa);
       continue;

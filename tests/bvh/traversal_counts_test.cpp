@@ -4,7 +4,6 @@
 // from traverse.hpp's loop).
 #include "support/meshes.hpp"
 #include "support/rays.hpp"
-#include "support/tracers.hpp"
 
 #include <quadvis/bvh.hpp>
 #include <quadvis/scenes.hpp>
@@ -290,7 +289,7 @@ TEST(TraversalCounts, ARayThroughOneLeafVisitsTheNodesOnItsPath) {
 // of the largest), whose four leaves fit beside the other three; then no other fits (7 - 1 + 4 = 10
 // > 8). So four triangles lie one 8-wide node deep and twelve two: 28 nodes in all.
 TEST(TraversalCounts, TheAvx2PathCountsItsEightWideNodes) {
-  if (!test::has_isa(Isa::avx2)) GTEST_SKIP() << "no AVX2 on this CPU";
+  if (!isa_available(Isa::avx2)) GTEST_SKIP() << "no AVX2 on this CPU";
   const Mesh mesh = row_of_sixteen();
   BuildOptions options;
   options.max_leaf_size = 1;

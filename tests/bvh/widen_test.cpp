@@ -13,7 +13,6 @@
 #include "support/real_meshes.hpp"
 #include "support/rays.hpp"
 #include "support/run.hpp"
-#include "support/tracers.hpp"
 
 #include <quadvis/bvh.hpp>
 #include <quadvis/bvh_file.hpp>
@@ -259,7 +258,7 @@ TEST(WidenTo8, QbvhBuiltOnAvx2HoldsOnlyTheEightWideNodesSavesAsTheQuadBvhAndCoun
   EXPECT_EQ(sse->stats().wide8_node_bytes, 0u);
   EXPECT_TRUE(sse->stats().holds_nodes);
   EXPECT_EQ(sse->stats().tracer_bytes(), sse->stats().node_bytes + sse->stats().triangle_bytes);
-  if (!test::has_isa(Isa::avx2)) GTEST_SKIP() << "this CPU has no AVX2";
+  if (!isa_available(Isa::avx2)) GTEST_SKIP() << "this CPU has no AVX2";
   const auto avx = Qbvh::build(mesh, {}, Isa::avx2);
   EXPECT_EQ(avx->stats().wide8_node_bytes, bvh::widen_to_8(quad_bvh(mesh).nodes).size() * sizeof(WideNode8));
   EXPECT_EQ(avx->stats().node_bytes, sse->stats().node_bytes);  // the quad-BVH's shape, as on sse41

@@ -1,6 +1,5 @@
 #include "support/tracers.hpp"
 
-#include <algorithm>
 #include <stdexcept>
 
 namespace quadvis::test {
@@ -17,11 +16,6 @@ std::unique_ptr<Tracer> make_tracer(const std::string& name, const Mesh& mesh, c
   for (Isa isa : available_isas())
     if (name == std::string("qbvh-") + isa_name(isa)) return Qbvh::build(mesh, options, isa);
   throw std::invalid_argument("unknown tracer " + name);
-}
-
-bool has_isa(Isa isa) {
-  const std::vector<Isa> isas = available_isas();
-  return std::find(isas.begin(), isas.end(), isa) != isas.end();
 }
 
 }  // namespace quadvis::test

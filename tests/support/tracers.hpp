@@ -13,7 +13,4 @@ namespace quadvis::test {
 std::vector<std::string> tracer_names();
 std::unique_ptr<Tracer> make_tracer(const std::string& name, const Mesh& mesh, const BuildOptions& options = {});
 
-/// Whether this CPU runs `isa` (available_isas), for tests of one path that skip elsewhere.
-bool has_isa(Isa isa);
-
 }  // namespace quadvis::test

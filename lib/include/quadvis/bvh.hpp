@@ -24,6 +24,8 @@ enum class Isa { scalar, sse41, avx2 };
 const char* isa_name(Isa isa);
 /// Every path this build has and this CPU can run, reference first.
 std::vector<Isa> available_isas();
+/// Whether `isa` is one of available_isas().
+bool isa_available(Isa isa);
 /// Whether Qbvh::occluded_from_origin traces packets on `isa` (avx2, and the scalar reference);
 /// elsewhere it is the single-ray loop (the same answers either way).
 bool traces_packets(Isa isa);

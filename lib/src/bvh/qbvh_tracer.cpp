@@ -60,8 +60,7 @@ BvhStats bvh::wide_stats(std::span<const bvh::WideNode4> nodes, std::size_t bloc
 }
 
 const bvh::KernelTable& bvh::kernels_for(Isa isa) {
-  const std::vector<Isa> isas = available_isas();
-  if (std::find(isas.begin(), isas.end(), isa) == isas.end())
+  if (!isa_available(isa))
     throw std::invalid_argument(std::string("Qbvh: the ") + isa_name(isa) +
                                 " kernels cannot run on this CPU (available_isas() lists those that can)");
   switch (isa) {

@@ -10,8 +10,7 @@ namespace quadvis::bvh {
 
 /// Each 8-wide node takes a 4-wide node's children and then, while the children of one more
 /// inner child (of two or more children) fit in the free slots, opens the inner child with the
-/// largest surface area (the
-/// greedy SAH choice of collapse_to_wide, one level up); an opened child's children take its
+/// largest surface area (the greedy SAH choice of collapse_to_wide, one level up); an opened child's children take its
 /// slot, in their order. Leaf slots are copied as they are (same blocks, same block counts), so
 /// a ray meets the same triangles in either tree. Depth-first order, the root first; no node
 /// more than the quad-BVH has; empty for an empty tree.

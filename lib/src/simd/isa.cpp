@@ -1,6 +1,7 @@
 #include <quadvis/bvh.hpp>
 #include <quadvis/error.hpp>
 
+#include <algorithm>
 #include <cstdlib>
 #include <string>
 
@@ -21,6 +22,11 @@ std::vector<Isa> available_isas() {
   // The AVX2 kernels are SSE4.1 ones plus AVX2 packets: both must be there.
   if (__builtin_cpu_supports("sse4.1") && __builtin_cpu_supports("avx2")) isas.push_back(Isa::avx2);
   return isas;
+}
+
+bool isa_available(Isa isa) {
+  const std::vector<Isa> isas = available_isas();
+  return std::find(isas.begin(), isas.end(), isa) != isas.end();
 }
 
 bool traces_packets(Isa isa) { return isa == Isa::avx2 || isa == Isa::scalar; }
