@@ -337,6 +337,79 @@ TEST(BinnedSah, ExactSweepOfSmallRangesFindsTheCheapestSplitByBruteForce) {
   EXPECT_EQ(checked, 300);
 }
 
+/// The primitives (input indices) of the subtree at node i.
+void subtree_prims(const BinaryBvh& b, std::uint32_t i, std::vector<std::uint32_t>& out) {
+  const BinaryNode& n = b.nodes[i];
+  if (n.leaf()) {
+    for (std::uint32_t k = 0; k < n.count; ++k) out.push_back(b.prim_index[n.index + k]);
+    return;
+  }
+  subtree_prims(b, i + 1, out);
+  subtree_prims(b, n.index, out);
+}
+
+/// The cheapest of the 3 x (m - 1) splits of `prims` in centroid order (ties by input index).
+double brute_force_split(const bvh::Primitives& p, std::vector<std::uint32_t> prims, unsigned packing) {
+  double best = std::numeric_limits<double>::infinity();
+  const std::size_t m = prims.size();
+  for (int a = 0; a < 3; ++a) {
+    std::sort(prims.begin(), prims.end(), [&](std::uint32_t x, std::uint32_t y) {
+      return p.centroids[x][a] < p.centroids[y][a] || (p.centroids[x][a] == p.centroids[y][a] && x < y);
+    });
+    for (std::size_t k = 1; k < m; ++k) {
+      Aabb lb, rb;
+      for (std::size_t i = 0; i < m; ++i) (i < k ? lb : rb).extend(p.boxes[prims[i]]);
+      best = std::min(best, double(lb.half_area()) * tests(std::uint32_t(k), packing) +
+                                double(rb.half_area()) * tests(std::uint32_t(m - k), packing));
+    }
+  }
+  return best;
+}
+
+TEST(BinnedSah, EveryNodeOfASmallRangeIsItsCheapestSplitOrALeafTheSahPrefers) {
+  // Below the root too: the small-range builder sorts once and hands each child its own
+  // sub-sequences of the sorted orders; a child given a wrong order (unsorted, or someone
+  // else's primitives) splits worse than the brute force of its own primitives.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> pos(0.0f, 10.0f), size(0.01f, 3.0f);
+  int inner = 0, leaves = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const std::uint32_t n = 5 + std::uint32_t(trial % 12);
+    const unsigned packing = trial % 2 ? 4 : 1;
+    const unsigned max_leaf = trial % 3 ? 4 : 2;
+    std::vector<Aabb> boxes;
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const Vec3f lo{pos(rng), pos(rng), pos(rng)};
+      boxes.push_back({lo, lo + Vec3f{size(rng), size(rng), size(rng)}});
+    }
+    const bvh::Primitives p = primitives_of(boxes);
+    const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {max_leaf, 16}, packing);
+    expect_valid_tree(b, p, max_leaf);
+    for (std::uint32_t i = 0; i < b.nodes.size(); ++i) {
+      std::vector<std::uint32_t> prims;
+      subtree_prims(b, i, prims);
+      const auto m = std::uint32_t(prims.size());
+      if (m <= 1 || (m <= max_leaf && m <= packing)) continue;  // a leaf without a sweep
+      const double best = brute_force_split(p, prims, packing);
+      const BinaryNode& node = b.nodes[i];
+      if (node.leaf()) {
+        const double area = double(node.bounds.half_area());
+        EXPECT_LE(m, max_leaf);
+        EXPECT_LE(area * tests(m, packing), area + best * (1 + 1e-6)) << "trial " << trial << " node " << i;
+        ++leaves;
+        continue;
+      }
+      const std::uint32_t l = i + 1, r = node.index;
+      const double got = double(b.nodes[l].bounds.half_area()) * tests(subtree_count(b, l), packing) +
+                         double(b.nodes[r].bounds.half_area()) * tests(subtree_count(b, r), packing);
+      EXPECT_NEAR(got, best, 1e-5 * best) << "trial " << trial << " node " << i << " of " << m;
+      ++inner;
+    }
+  }
+  EXPECT_GT(inner, 400);  // most nodes below the roots too
+  EXPECT_GT(leaves, 10);
+}
+
 TEST(BinnedSah, SahNoWorseThanTheFullBinnedReferenceBuild) {
   // The quad-BVH's SAH (what `quadvis info` prints) from this builder against the previous one,
   // on curved, scattered and architectural geometry: never worse (today 0.3 to 2.3 % better).

@@ -31,10 +31,10 @@ constexpr unsigned kMaxBins = 64;
 // the second core idle at the start.
 constexpr std::size_t kParallelBinning = 1u << 14;
 constexpr std::size_t kParallelSubtree = 1u << 12;
-// Ranges this small (but larger than one packed leaf) are split by an exact sweep over their
-// sorted centroids instead of bins: every partition the bins could make is one of the n - 1 the
-// sweep tries, so the chosen split is never worse, and sorting a few centroids costs less than
-// binning them and sweeping 3 x 15 bin boundaries.
+// Ranges this small are built by exact sweeps over their sorted centroids instead of bins
+// (SmallBuilder): every partition the bins could make is one of the n - 1 the sweep tries, so
+// the chosen split is never worse, and sorting a few centroids once for the whole subtree
+// costs less than binning them and sweeping 3 x 15 bin boundaries at every node.
 constexpr unsigned kExactSweepMax = 16;
 // Ranges larger than this are binned with twice options.bins (at most kMaxBins): the top of the
 // tree decides most of the SAH, its few nodes make the longer sweep cheap, and the binning pass
@@ -316,20 +316,18 @@ std::uint32_t median_split(const Context& ctx, std::uint32_t begin, std::uint32_
   return mid;
 }
 
-/// The SAH's choice for a range: split (mid set, both sides' bounds filled) or make a leaf.
-enum class Choice { leaf, split, none };
-
 /// Whether the SAH prefers a leaf of the range to the split of cost `split_cost` (children's).
 bool prefers_leaf(const Context& ctx, std::uint32_t n, double area, double split_cost) {
   const double leaf_cost = area * ctx.tests(n) * kSahTriangleCost;
   return n <= ctx.max_leaf && leaf_cost <= area * kSahNodeCost + split_cost * kSahTriangleCost;
 }
 
-/// Bins the range, picks the cheapest split and partitions the range by it. Its own function,
-/// kept out of line, so the bins (kilobytes) are not in every frame of the recursion.
-[[gnu::noinline]] Choice binned_split(const Context& ctx, std::uint32_t begin, std::uint32_t end,
-                                      const RangeBounds& range, std::uint32_t& mid, RangeBounds& left,
-                                      RangeBounds& right) {
+/// Bins the range (of more than a leaf holds), picks the cheapest split and partitions the
+/// range by it; false when the bins find none that leaves both sides non-empty. Its own
+/// function, kept out of line, so the bins (kilobytes) are not in every frame of the recursion.
+[[gnu::noinline]] bool binned_split(const Context& ctx, std::uint32_t begin, std::uint32_t end,
+                                    const RangeBounds& range, std::uint32_t& mid, RangeBounds& left,
+                                    RangeBounds& right) {
   const Aabb& cb = range.centroids;
   const unsigned nb = end - begin > kFineBinning ? std::min(2 * ctx.bins, kMaxBins) : ctx.bins;
   BinMapping map{cb.lo, {}, nb};
@@ -341,121 +339,163 @@ bool prefers_leaf(const Context& ctx, std::uint32_t n, double area, double split
   Bins bins(map.bins);
   bin_all(ctx, map, begin, end, bins);
   const Split s = best_split(ctx, bins, nb, cb);
-  if (s.axis < 0) return Choice::none;
-  if (prefers_leaf(ctx, end - begin, range.boxes.half_area(), s.cost)) return Choice::leaf;
+  if (s.axis < 0) return false;
   mid = partition(ctx, map, s.axis, s.bin, begin, end, left.centroids, right.centroids);
-  if (mid == begin || mid == end) return Choice::none;
+  if (mid == begin || mid == end) return false;
   Box lb = Box::empty(), rb = Box::empty();
   for (unsigned k = 0; k < nb; ++k) (k < s.bin ? lb : rb).extend(bins.box[s.axis][k]);
   left.boxes = lb.aabb();
   right.boxes = rb.aabb();
-  return Choice::split;
+  return true;
 }
 
-/// For a small range: on each axis with extent, sorts the primitives by centroid (ties by
-/// position in the range, which the input alone fixes, so the result is deterministic) and
-/// tries all n - 1 splits of that order; partitions the range by the cheapest.
-[[gnu::noinline]] Choice exact_split(const Context& ctx, std::uint32_t begin, std::uint32_t end,
-                                     const RangeBounds& range, std::uint32_t& mid, RangeBounds& left,
-                                     RangeBounds& right) {
-  const std::uint32_t n = end - begin;
-  const Aabb& cb = range.centroids;
-  PrimRef prim[kExactSweepMax];
-  Box box[kExactSweepMax];
-  for (std::uint32_t i = 0; i < n; ++i) {
-    prim[i] = ctx.prims[begin + i];
-    box[i] = Box::of(prim[i]);
-  }
-  std::uint8_t order[3][kExactSweepMax];
-  double right_cost[kExactSweepMax];
-  Split best;
-  for (int axis = 0; axis < 3; ++axis) {
-    if (!(cb.hi[axis] > cb.lo[axis])) continue;
-    // Insertion sort of one integer key per primitive: the centroid's float bits made to order
-    // as integers (-0 first made +0), above the position in the range, which breaks ties in
-    // an order fixed by the input alone.
-    std::uint64_t key[kExactSweepMax];
+/// The subtree of a small range (at most kExactSweepMax primitives), built on this thread by
+/// exact sweeps: every split of every node is the cheapest of the
+/// 3 x (m - 1) splits of its primitives' centroid orders. The centroids are sorted once per axis
+/// (ties by position in the range, which the input alone fixes, so the result is deterministic),
+/// and a split hands each child the sub-sequences of its own primitives, still sorted, so no
+/// node below sorts again. The primitives are copied in once and written back leaf by leaf.
+class SmallBuilder {
+ public:
+  SmallBuilder(const Context& ctx, std::uint32_t begin, std::uint32_t n, std::pmr::vector<BinaryNode>& out)
+      : ctx_(ctx), begin_(begin), n_(n), out_(out) {
     for (std::uint32_t i = 0; i < n; ++i) {
-      const std::uint32_t b = std::bit_cast<std::uint32_t>(prim[i].c[axis] + 0.0f);
+      prim_[i] = ctx.prims[begin + i];
+      box_[i] = Box::of(prim_[i]);
+    }
+  }
+
+  void build(int depth) {
+    std::uint8_t order[3][kExactSweepMax];
+    std::uint8_t identity[kExactSweepMax];
+    for (int axis = 0; axis < 3; ++axis) sort_axis(axis, order[axis]);
+    for (std::uint32_t i = 0; i < n_; ++i) identity[i] = std::uint8_t(i);
+    node({order[0], order[1], order[2]}, n_, identity, depth);
+  }
+
+ private:
+  using Lists = std::array<const std::uint8_t*, 3>;
+
+  /// Insertion sort of one integer key per primitive: the centroid's float bits made to order
+  /// as integers (-0 first made +0), above the position in the range.
+  void sort_axis(int axis, std::uint8_t* out) const {
+    std::uint64_t key[kExactSweepMax];
+    for (std::uint32_t i = 0; i < n_; ++i) {
+      const std::uint32_t b = std::bit_cast<std::uint32_t>(prim_[i].c[axis] + 0.0f);
       const std::uint32_t ordered = b ^ (std::uint32_t(std::int32_t(b) >> 31) | 0x80000000u);
       const std::uint64_t k = (std::uint64_t(ordered) << 8) | i;
       std::uint32_t j = i;
       for (; j > 0 && key[j - 1] > k; --j) key[j] = key[j - 1];
       key[j] = k;
     }
-    std::uint8_t* o = order[axis];
-    for (std::uint32_t i = 0; i < n; ++i) o[i] = std::uint8_t(key[i]);
-    Box acc = Box::empty();
-    for (std::uint32_t k = n - 1; k > 0; --k) {
-      acc.extend(box[o[k]]);
-      right_cost[k] = double(acc.half_area()) * ctx.tests(n - k);
-    }
-    acc = Box::empty();
-    for (std::uint32_t k = 1; k < n; ++k) {
-      acc.extend(box[o[k - 1]]);
-      const double cost = double(acc.half_area()) * ctx.tests(k) + right_cost[k];
-      if (cost < best.cost) best = {axis, k, cost};
-    }
+    for (std::uint32_t i = 0; i < n_; ++i) out[i] = std::uint8_t(key[i]);
   }
-  if (best.axis < 0) return Choice::none;
-  if (prefers_leaf(ctx, n, range.boxes.half_area(), best.cost)) return Choice::leaf;
-  const std::uint8_t* o = order[best.axis];
-  Box lb = Box::empty(), rb = Box::empty();
-  __m128 lcl = _mm_set1_ps(INFINITY), lch = _mm_set1_ps(-INFINITY), rcl = lcl, rch = lch;
-  for (std::uint32_t i = 0; i < n; ++i) {
-    const std::uint8_t x = o[i];
-    ctx.prims[begin + i] = prim[x];
-    const __m128 c = centroid_raw(prim[x]);
-    if (i < best.bin) {
-      lb.extend(box[x]);
-      lcl = _mm_min_ps(lcl, c);
-      lch = _mm_max_ps(lch, c);
-    } else {
-      rb.extend(box[x]);
-      rcl = _mm_min_ps(rcl, c);
-      rch = _mm_max_ps(rch, c);
-    }
-  }
-  mid = begin + best.bin;
-  left.boxes = lb.aabb();
-  right.boxes = rb.aabb();
-  left.centroids = Box{lcl, lch}.aabb();
-  right.centroids = Box{rcl, rch}.aabb();
-  return Choice::split;
-}
 
-/// Whether [begin, end) becomes an inner node; if so it is partitioned at `mid`, and `left`,
-/// `right` hold the two sides' bounds.
-bool split_range(const Context& ctx, std::uint32_t begin, std::uint32_t end, int depth, const RangeBounds& range,
-                 std::uint32_t& mid, RangeBounds& left, RangeBounds& right) {
-  const std::uint32_t n = end - begin;
-  if (n <= 1) return false;
-  // A leaf that fits one packed test costs area x 1; any split costs that for the node visit
-  // alone, plus its children: the SAH always keeps the leaf, so there is nothing to sweep.
-  if (n <= ctx.max_leaf && n <= ctx.packing) return false;
-  Choice choice = Choice::none;
-  if (depth < kSahDepthLimit)
-    choice = n <= kExactSweepMax ? exact_split(ctx, begin, end, range, mid, left, right)
-                                 : binned_split(ctx, begin, end, range, mid, left, right);
-  if (choice == Choice::leaf) return false;
-  if (choice == Choice::none) {
-    if (n <= ctx.max_leaf) return false;
-    mid = median_split(ctx, begin, end, range.centroids);
-    left = range_bounds(ctx, begin, mid);
-    right = range_bounds(ctx, mid, end);
+  float centroid(std::uint8_t i, int axis) const { return prim_[i].c[axis]; }
+
+  /// The node of the m primitives lists[a] holds in centroid order on each axis a; `order` is
+  /// the same primitives in the order a leaf stores them (its parent's split order).
+  void node(const Lists& lists, std::uint32_t m, const std::uint8_t* order, int depth) {
+    Box all = Box::empty();
+    for (std::uint32_t i = 0; i < m; ++i) all.extend(box_[order[i]]);
+    const std::size_t self = out_.size();
+    out_.push_back({all.aabb(), 0, 0});
+    Split split;
+    if (!choose(lists, m, all, depth, split)) {
+      out_[self].index = begin_ + written_;
+      out_[self].count = m;
+      for (std::uint32_t i = 0; i < m; ++i) ctx_.prims[begin_ + written_ + i] = prim_[order[i]];
+      written_ += m;
+      return;
+    }
+    // The children's lists: the split axis's list cut at split.bin, the others partitioned
+    // stably by side, so each stays sorted.
+    const std::uint32_t k = split.bin;
+    bool left[kExactSweepMax];
+    for (std::uint32_t i = 0; i < m; ++i) left[lists[split.axis][i]] = i < k;
+    std::uint8_t child[3][kExactSweepMax];
+    for (int axis = 0; axis < 3; ++axis) {
+      std::uint32_t l = 0, r = k;
+      for (std::uint32_t i = 0; i < m; ++i) {
+        const std::uint8_t x = lists[axis][i];
+        child[axis][left[x] ? l++ : r++] = x;
+      }
+    }
+    node({child[0], child[1], child[2]}, k, child[split.axis], depth + 1);
+    out_[self].index = std::uint32_t(out_.size());
+    node({child[0] + k, child[1] + k, child[2] + k}, m - k, child[split.axis] + k, depth + 1);
   }
-  return true;
+
+  /// split_range's decision for a node of m primitives: false for a leaf, else the split (the
+  /// first split.bin primitives of lists[split.axis] go left).
+  bool choose(const Lists& lists, std::uint32_t m, const Box& all, int depth, Split& split) const {
+    if (m <= 1 || (m <= ctx_.max_leaf && m <= ctx_.packing)) return false;
+    Split best;
+    if (depth < kSahDepthLimit) {
+      double right_cost[kExactSweepMax];
+      for (int axis = 0; axis < 3; ++axis) {
+        const std::uint8_t* o = lists[axis];
+        if (!(centroid(o[m - 1], axis) > centroid(o[0], axis))) continue;
+        Box acc = Box::empty();
+        for (std::uint32_t k = m - 1; k > 0; --k) {
+          acc.extend(box_[o[k]]);
+          right_cost[k] = double(acc.half_area()) * ctx_.tests(m - k);
+        }
+        acc = Box::empty();
+        for (std::uint32_t k = 1; k < m; ++k) {
+          acc.extend(box_[o[k - 1]]);
+          const double cost = double(acc.half_area()) * ctx_.tests(k) + right_cost[k];
+          if (cost < best.cost) best = {axis, k, cost};
+        }
+      }
+      if (best.axis >= 0) {
+        if (prefers_leaf(ctx_, m, all.half_area(), best.cost)) return false;
+        split = best;
+        return true;
+      }
+    }
+    if (m <= ctx_.max_leaf) return false;
+    // No SAH split (all centroids coincide) or past the depth limit: the median along the
+    // widest centroid axis, or of the first list when they coincide; progress either way.
+    float extent[3];
+    for (int axis = 0; axis < 3; ++axis) extent[axis] = centroid(lists[axis][m - 1], axis) - centroid(lists[axis][0], axis);
+    int axis = (extent[0] >= extent[1] && extent[0] >= extent[2]) ? 0 : (extent[1] >= extent[2] ? 1 : 2);
+    if (!(extent[axis] > 0)) axis = 0;
+    split = {axis, m / 2, 0.0};
+    return true;
+  }
+
+  const Context& ctx_;
+  std::uint32_t begin_, n_;
+  std::pmr::vector<BinaryNode>& out_;
+  std::uint32_t written_ = 0;  ///< primitives written back so far, leaf by leaf
+  PrimRef prim_[kExactSweepMax];
+  Box box_[kExactSweepMax];
+};
+
+/// Partitions [begin, end), a range of more than kExactSweepMax primitives (more than a leaf
+/// holds, so it is always split), at `mid`; `left` and `right` get the two sides' bounds.
+void split_range(const Context& ctx, std::uint32_t begin, std::uint32_t end, int depth, const RangeBounds& range,
+                 std::uint32_t& mid, RangeBounds& left, RangeBounds& right) {
+  if (depth < kSahDepthLimit && binned_split(ctx, begin, end, range, mid, left, right)) return;
+  mid = median_split(ctx, begin, end, range.centroids);
+  left = range_bounds(ctx, begin, mid);
+  right = range_bounds(ctx, mid, end);
 }
 
 /// Builds a subtree on this thread straight into `out`, depth-first, with indices relative to
 /// the start of `out`: no node allocation of its own.
 void build_serial(const Context& ctx, std::uint32_t begin, std::uint32_t end, int depth, const RangeBounds& range,
                   std::pmr::vector<BinaryNode>& out) {
+  if (end - begin <= kExactSweepMax) {
+    SmallBuilder(ctx, begin, end - begin, out).build(depth);
+    return;
+  }
   const std::size_t self = out.size();
   out.push_back({range.boxes, begin, end - begin});
   std::uint32_t mid = begin;
   RangeBounds left, right;
-  if (!split_range(ctx, begin, end, depth, range, mid, left, right)) return;
+  split_range(ctx, begin, end, depth, range, mid, left, right);
   out[self].count = 0;
   build_serial(ctx, begin, mid, depth + 1, left, out);
   out[self].index = std::uint32_t(out.size());
@@ -477,7 +517,7 @@ std::unique_ptr<BuildNode> build_range(const Context& ctx, std::uint32_t begin, 
   }
   std::uint32_t mid = begin;
   RangeBounds left, right;
-  if (!split_range(ctx, begin, end, depth, range, mid, left, right)) return node;  // unreachable at this size
+  split_range(ctx, begin, end, depth, range, mid, left, right);
   tbb::parallel_invoke([&] { node->left = build_range(ctx, begin, mid, depth + 1, left); },
                        [&] { node->right = build_range(ctx, mid, end, depth + 1, right); });
   return node;
