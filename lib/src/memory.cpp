@@ -89,16 +89,17 @@ MemoryEstimate estimate_job_memory(const MeshCounts& c, const JobTrees& trees, u
   const double mesh = mesh_array_bytes(c, growth);
   e.mesh = u64(mesh_array_bytes(c, 1.0));
 
-  // Reading (io/openmesh_import.cpp read_mesh), at its largest during the halfedge check
-  // (count_halfedge_rejected_faces), when all of these are alive at once:
+  // Reading (io/openmesh_import.cpp read_mesh), at its largest at the end, when all of these are
+  // alive at once:
   //   the mapped file S; the Mesh; read_mesh's own offsets 4 F and indices 4 C (grown for OBJ/STL);
-  //   the recorder's has_normal V; OpenMesh's PolyMesh reserved for V vertices (halfedge handle 4 +
-  //   point 12), V + F edges (two 16-byte halfedges with prev links) and F faces (4);
+  //   the recorder's has_normal V; with the diagnostics (info), OpenMesh's PolyMesh of the halfedge
+  //   check (count_halfedge_rejected_faces) reserved for V vertices (halfedge handle 4 + point 12),
+  //   V + F edges (two 16-byte halfedges with prev links) and F faces (4);
   //   for OM files also the reader's own TriMesh (openmesh_import_recorder.hpp OmImporter), grown.
   // Before it (OpenMesh's reader filling the recorder: positions, face lists, normals) and after it
   // (building the Mesh's arrays from the recorder's) less is alive.
   const double halfedge = 16 * V + 32 * (V + F) + 4 * F;
-  double import = S + mesh + (4 * F + 4 * C) * growth + (c.normals ? V : 0) + halfedge;
+  double import = S + mesh + (4 * F + 4 * C) * growth + (c.normals ? V : 0) + (trees.diagnoses_mesh ? halfedge : 0);
   if (c.format == MeshCounts::Format::om) import += growth * (halfedge + (c.normals ? 12 * V : 0));
   e.import_resident = with_overhead(import);
 

@@ -32,6 +32,37 @@ TEST(ImportDiagnostics, DuplicateFacesAreKeptAndCounted) {
   EXPECT_EQ(m.diagnostics.repeated_index_faces, 0u);
 }
 
+TEST(ImportDiagnostics, WithoutDiagnosisTheSameMeshComesBackWithEveryCountZero) {
+  TempDir dir;
+  // Duplicates, a fin, a repeated index, a zero-area triangle, an unreferenced vertex, a boundary.
+  const auto path = dir.write("odd.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 0 -1 0\nv 2 0 0\nv 9 9 9\n"
+                                         "f 1 2 3\nf 2 1 4\nf 1 2 5\nf 1 2 3\nf 1 2 6\nf 1 1 3\n");
+  const Mesh full = io::read_mesh(path);
+  const Mesh none = io::read_mesh(path, MeshDiagnosis::none);
+  EXPECT_EQ(none.positions, full.positions);
+  EXPECT_EQ(none.triangles, full.triangles);
+  EXPECT_EQ(none.polygon_offsets, full.polygon_offsets);
+  EXPECT_EQ(none.polygon_indices, full.polygon_indices);
+  EXPECT_EQ(none.triangle_polygon, full.triangle_polygon);
+  const MeshDiagnostics& d = full.diagnostics;
+  EXPECT_GE(d.halfedge_rejected_faces, 2u);
+  EXPECT_GE(d.non_manifold_edges, 1u);
+  EXPECT_EQ(d.duplicate_faces, 1u);
+  EXPECT_EQ(d.repeated_index_faces, 1u);
+  EXPECT_GE(d.degenerate_triangles, 2u);  // 1-2-6 is on a line, 1-1-3 repeats a corner
+  EXPECT_EQ(d.unreferenced_vertices, 1u);
+  EXPECT_GE(d.components, 1u);
+  const MeshDiagnostics& z = none.diagnostics;
+  EXPECT_EQ(z.halfedge_rejected_faces, 0u);
+  EXPECT_EQ(z.non_manifold_edges, 0u);
+  EXPECT_EQ(z.duplicate_faces, 0u);
+  EXPECT_EQ(z.repeated_index_faces, 0u);
+  EXPECT_EQ(z.degenerate_triangles, 0u);
+  EXPECT_EQ(z.unreferenced_vertices, 0u);
+  EXPECT_EQ(z.boundary_edges, 0u);
+  EXPECT_EQ(z.components, 0u);
+}
+
 TEST(ImportDiagnostics, RepeatedIndexFacesAreKeptAsWritten) {
   TempDir dir;
   // OFF passes these through; OpenMesh's OBJ reader would turn "1 2 2 3" into a triangle and

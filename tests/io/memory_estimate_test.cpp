@@ -161,6 +161,14 @@ TEST(MemoryEstimate, GrowsWithEveryCountAndEveryTree) {
   mapped.qbvh_built = 0, mapped.qbvh_mapped = true;
   EXPECT_LT(estimate_job_memory(base, mapped).build_resident, estimate_job_memory(base, built).build_resident);  // no build temporaries
   EXPECT_GT(e.build_resident, estimate_job_memory(base, built).build_resident);  // the results written with the mesh
+  // The import's halfedge PolyMesh exists only when it fills the diagnostics (info): 16 B a vertex,
+  // 32 B an edge for V + F edges, 4 B a face (before the allowance for malloc's overhead).
+  JobTrees diagnosing;
+  diagnosing.diagnoses_mesh = true;
+  const double halfedge = 16.0 * double(base.vertices) + 32.0 * double(base.vertices + base.polygons) + 4.0 * double(base.polygons);
+  const double grown = double(estimate_job_memory(base, diagnosing).import_resident) - double(e.import_resident);
+  EXPECT_GE(grown, halfedge);
+  EXPECT_LE(grown, 1.2 * halfedge);
 }
 
 TEST(MemoryEstimate, IsAFewHundredBytesPerTriangleAboveTheMeshAndTheTree) {

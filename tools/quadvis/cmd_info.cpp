@@ -96,6 +96,7 @@ int run_info(const InfoOptions& opt) {
   trees.qbvh_wide8 = default_isa() == Isa::avx2 ? 1 : 0;
   trees.bvh2 = 1;
   trees.writes_mesh = false;
+  trees.diagnoses_mesh = true;
   precheck_bvh_file(opt.bvh);
   const Mesh mesh = read_mesh_within_memory(opt.mesh, trees);
   // What a run holds to trace the mesh: the tree's nodes and triangle blocks and the Mesh's arrays

@@ -91,9 +91,12 @@ unsigned tbb_threads() {
 
 Mesh read_mesh_within_memory(const std::filesystem::path& path, const JobTrees& trees) {
   const unsigned threads = tbb_threads();
-  return io::read_mesh(path, [&](const MeshCounts& counts) {
-    check_memory(path.string(), counts, estimate_job_memory(counts, trees, threads), dist::memory_room_per_rank());
-  });
+  return io::read_mesh(
+      path,
+      [&](const MeshCounts& counts) {
+        check_memory(path.string(), counts, estimate_job_memory(counts, trees, threads), dist::memory_room_per_rank());
+      },
+      trees.diagnoses_mesh ? MeshDiagnosis::full : MeshDiagnosis::none);
 }
 
 Mesh read_traceable_mesh(const std::filesystem::path& path, const JobTrees& trees) {

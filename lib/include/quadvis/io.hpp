@@ -19,10 +19,10 @@ namespace quadvis::io {
 bool is_mesh_extension(const std::filesystem::path& path);
 
 /// Reads every vertex and every face the file holds (no face dropped, see SPEC.md), then
-/// fills mesh.diagnostics. Throws InputError "<file>: <problem>" for a missing/unreadable
-/// file, unknown extension, truncated or malformed file, non-finite coordinates, face index
-/// out of range, or an empty mesh (no faces).
-Mesh read_mesh(const std::filesystem::path& path);
+/// fills mesh.diagnostics (unless `diagnosis` is none). Throws InputError "<file>: <problem>"
+/// for a missing/unreadable file, unknown extension, truncated or malformed file, non-finite
+/// coordinates, face index out of range, or an empty mesh (no faces).
+Mesh read_mesh(const std::filesystem::path& path, MeshDiagnosis diagnosis = MeshDiagnosis::full);
 
 /// Cells of one kind in VTK's offsets/connectivity form: cell k is
 /// indices[offsets[k] .. offsets[k+1]).

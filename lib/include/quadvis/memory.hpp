@@ -5,8 +5,8 @@
 ///
 /// The estimate is built from the counts a mesh file's pre-check finds before OpenMesh reads it
 /// (io::read_mesh with a `before_reading` check, below) and from what each phase of a job keeps
-/// alive at once — the import (the mapped file, OpenMesh's arrays, the halfedge mesh of the
-/// manifoldness check), the Mesh, the builder's temporaries and the trees. It is meant to be an
+/// alive at once — the import (the mapped file, OpenMesh's arrays, for `info` the halfedge mesh
+/// of the manifoldness check), the Mesh, the builder's temporaries and the trees. It is meant to be an
 /// upper bound of the measured peak within a stated margin (README, "Memory").
 
 #include <quadvis/mesh.hpp>
@@ -47,6 +47,9 @@ struct JobTrees {
   /// its own copy). Counted for every command that loads a scene: for los, check, build and render
   /// it is about as large as the build's peak, so it changes little there.
   bool writes_mesh = true;
+  /// The import fills mesh.diagnostics (info; MeshDiagnosis::full), so its halfedge check's
+  /// PolyMesh is alive at the import's peak.
+  bool diagnoses_mesh = false;
   std::uint64_t other_bytes = 0;  ///< anything else the command holds at its peak (rays, results)
 };
 
@@ -97,7 +100,8 @@ using BeforeReading = std::function<void(const MeshCounts&)>;
 /// io::read_mesh (io.hpp), calling `before_reading` (which may throw, e.g. check_memory's
 /// InputError) once the file has passed its pre-check and before it is read. Implemented in
 /// quadvis_io (lib/src/io/openmesh_import.cpp).
-Mesh read_mesh(const std::filesystem::path& path, const BeforeReading& before_reading);
+Mesh read_mesh(const std::filesystem::path& path, const BeforeReading& before_reading,
+               MeshDiagnosis diagnosis = MeshDiagnosis::full);
 }  // namespace io
 
 }  // namespace quadvis

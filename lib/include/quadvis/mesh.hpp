@@ -14,7 +14,8 @@ namespace quadvis {
 using Triangle = std::array<std::uint32_t, 3>;
 
 /// What an import found that a user should know about. Filled by `diagnose()`
-/// (topology on vertex indices as stored) and by the importer (halfedge checks).
+/// (topology on vertex indices as stored) and by the importer (halfedge checks), when the
+/// import is asked for them (MeshDiagnosis::full); all zero otherwise.
 struct MeshDiagnostics {
   std::size_t halfedge_rejected_faces = 0;  ///< faces kept that a halfedge mesh (OpenMesh) could not hold
   std::size_t non_manifold_edges = 0;       ///< edges used by more than two triangles
@@ -63,5 +64,11 @@ bool is_degenerate(const Mesh& mesh, std::size_t t);
 bool skips(const Mesh& mesh, const Ray& ray, std::uint32_t triangle);
 /// Fills every field of mesh.diagnostics except halfedge_rejected_faces (the importer's).
 void diagnose(Mesh& mesh);
+
+/// Whether io::read_mesh fills Mesh::diagnostics: `full` runs diagnose() and counts the faces
+/// OpenMesh's halfedge mesh could not hold by building one — on large meshes about half of the
+/// import's time and its largest allocation (3.3M triangles: 1.3 s of 3.1 s); `none` leaves them
+/// zero, for whoever does not report them (every command but `info`).
+enum class MeshDiagnosis { full, none };
 
 }  // namespace quadvis

@@ -9,7 +9,8 @@
 //      (openmesh_import_recorder.hpp), OpenMesh's log output captured, not printed;
 //   3. cross-check what arrived against the pre-check (counts, and for OBJ/STL the faces), and
 //      keep the faces as the file writes them where the reader alters them (OBJ, STL);
-//   4. count the faces OpenMesh's halfedge mesh would refuse, then diagnose().
+//   4. when asked (MeshDiagnosis::full): count the faces OpenMesh's halfedge mesh would refuse,
+//      then diagnose().
 //
 // Decision on faces with fewer than 3 vertices: they are an input error, never skipped.
 // MeshDiagnostics has no counter for skipped faces, and a skipped face would be lost without
@@ -283,9 +284,11 @@ std::size_t count_halfedge_rejected_faces(const Mesh& mesh) {
 
 bool is_mesh_extension(const std::filesystem::path& path) { return format_of(path).has_value(); }
 
-Mesh read_mesh(const std::filesystem::path& path) { return read_mesh(path, BeforeReading{}); }
+Mesh read_mesh(const std::filesystem::path& path, MeshDiagnosis diagnosis) {
+  return read_mesh(path, BeforeReading{}, diagnosis);
+}
 
-Mesh read_mesh(const std::filesystem::path& path, const BeforeReading& before_reading) {
+Mesh read_mesh(const std::filesystem::path& path, const BeforeReading& before_reading, MeshDiagnosis diagnosis) {
   const std::optional<Format> format = format_of(path);
   if (!format) {
     const std::string ext = path.extension().string();
@@ -369,8 +372,10 @@ Mesh read_mesh(const std::filesystem::path& path, const BeforeReading& before_re
     mesh.add_polygon(indices.data() + offsets[f], offsets[f + 1] - offsets[f]);
 
   // 4. Diagnostics.
-  mesh.diagnostics.halfedge_rejected_faces = count_halfedge_rejected_faces(mesh);
-  diagnose(mesh);
+  if (diagnosis == MeshDiagnosis::full) {
+    mesh.diagnostics.halfedge_rejected_faces = count_halfedge_rejected_faces(mesh);
+    diagnose(mesh);
+  }
   return mesh;
 }
 
