@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 
@@ -140,12 +141,14 @@ MemoryEstimate estimate_job_memory(const MeshCounts& c, const JobTrees& trees, u
                     : trees.qbvh_built ? "building the quad-BVH" : "loading the trees";
 
   // Writing the results with the mesh (ao, visibility): the computed vertex normals 12 V, our
-  // PolyData (io/vtk_writer.cpp to_polydata: points 12 V, polygons 4 F + 4 C), VTK's own arrays
-  // (points 12 V, 64-bit offsets and connectivity 8 F + 8 C), three per-vertex arrays of up to 3
-  // floats (AO, normals, bent normals: 28 V) in our copy and VTK's, and the compressed blocks (about
-  // the file's size, 16 B/T): while the mesh and the tree live.
+  // PolyData (io/vtk_writer.cpp to_polydata: points 12 V, polygons 4 F + 4 C, three per-vertex
+  // arrays of up to 3 floats: AO, normals, bent normals 28 V), which VTK's arrays view without a
+  // copy (but for 64-bit copies of the cells past 2^31 - 1 corners, 8 F + 8 C), VTK's cell map
+  // (vtkPolyData::BuildCells, 8 F), and the compressed blocks (about the file's size, 16 B/T):
+  // while the mesh and the tree live.
   if (trees.writes_mesh) {
-    const double write = 12 * V + 12 * V + 4 * F + 4 * C + 12 * V + 8 * F + 8 * C + 2 * 28 * V + 16 * T;
+    const double cells64 = C > double(std::numeric_limits<std::int32_t>::max()) ? 8 * F + 8 * C : 0;
+    const double write = 12 * V + 12 * V + 4 * F + 4 * C + 28 * V + cells64 + 8 * F + 16 * T;
     const double written = mesh + kept + write + other;
     if (written > build) {
       build = written;

@@ -220,6 +220,7 @@ TEST(CliMemoryMeasure, DISABLED_EstimateVersusMeasuredPeak) {
   JobTrees info_trees;
   info_trees.bvh2 = 1;
   info_trees.writes_mesh = false;
+  info_trees.diagnoses_mesh = true;
   const std::vector<Command> commands{
       {"ao", {}, {"ao", "MESH", "-o", "ao.vtp", "--samples", "1", "--quiet", "--threads", threads}},
       {"build", {}, {"build", "MESH", "-o", "t.qbvh", "--quiet", "--threads", threads}},

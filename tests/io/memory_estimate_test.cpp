@@ -160,7 +160,13 @@ TEST(MemoryEstimate, GrowsWithEveryCountAndEveryTree) {
   built.writes_mesh = mapped.writes_mesh = false;
   mapped.qbvh_built = 0, mapped.qbvh_mapped = true;
   EXPECT_LT(estimate_job_memory(base, mapped).build_resident, estimate_job_memory(base, built).build_resident);  // no build temporaries
-  EXPECT_GT(e.build_resident, estimate_job_memory(base, built).build_resident);  // the results written with the mesh
+  // The results written with the mesh: more than a loaded tree alone (a build's temporaries
+  // outweigh them: e.g. ao with a built tree peaks while building).
+  JobTrees mapped_writing = mapped;
+  mapped_writing.writes_mesh = true;
+  EXPECT_GT(estimate_job_memory(base, mapped_writing).build_resident, estimate_job_memory(base, mapped).build_resident);
+  EXPECT_EQ(estimate_job_memory(base, mapped_writing).peak_phase, "writing the results");
+  EXPECT_EQ(e.peak_phase, "building the quad-BVH");
   // The import's halfedge PolyMesh exists only when it fills the diagnostics (info): 16 B a vertex,
   // 32 B an edge for V + F edges, 4 B a face (before the allowance for malloc's overhead).
   JobTrees diagnosing;

@@ -206,7 +206,7 @@ TEST_F(VtkFiles, LineCellsRoundTripWithTheirCellData) {
   expect_same_arrays(written.cell_data, read.cell_data);
 }
 
-TEST_F(VtkFiles, FileIsBinaryAppendedZlibCompressedWithFloat32Points) {
+TEST_F(VtkFiles, FileIsBinaryAppendedZlibCompressedWithFloat32PointsAndInt32Cells) {
   const fs::path path = dir_ / "result.vtp";
   write_vtp(path, rich_polydata());
   const std::string header = xml_header(path);
@@ -217,6 +217,10 @@ TEST_F(VtkFiles, FileIsBinaryAppendedZlibCompressedWithFloat32Points) {
   EXPECT_NE(slurp(path).find("<AppendedData encoding=\"raw\">"), std::string::npos);
   const std::string points = header.substr(header.find("<Points>"));
   EXPECT_EQ(points.find("<DataArray type=\"Float32\""), points.find("<DataArray")) << points.substr(0, 200);
+  // The polygons' connectivity and offsets in 32 bits (VTK's vtkIdType would make them Int64).
+  const std::string polys = header.substr(header.find("<Polys>"));
+  EXPECT_EQ(polys.find("<DataArray type=\"Int32\" Name=\"connectivity\""), polys.find("<DataArray")) << polys.substr(0, 300);
+  EXPECT_NE(polys.find("<DataArray type=\"Int32\" Name=\"offsets\""), std::string::npos) << polys.substr(0, 300);
 }
 
 TEST_F(VtkFiles, ArrayTypesAndNormalsAttributeAreDeclaredInTheFile) {

@@ -11,7 +11,6 @@
 #include <vtkErrorCode.h>
 #include <vtkFieldData.h>
 #include <vtkFloatArray.h>
-#include <vtkIdTypeArray.h>
 #include <vtkIntArray.h>
 #include <vtkLogger.h>
 #include <vtkNew.h>
@@ -23,6 +22,7 @@
 #include <vtkSmartPointer.h>
 #include <vtkStringArray.h>
 #include <vtkType.h>
+#include <vtkTypeInt32Array.h>
 #include <vtkTypeInt64Array.h>
 #include <vtkUnsignedCharArray.h>
 #include <vtkXMLPolyDataReader.h>
@@ -224,51 +224,66 @@ void check_polydata(const PolyData& data) {
 
 // ------------------------------------------------------------------------------ ours → VTK
 
+// The VTK arrays are views of `data`'s own arrays, not copies: the writer only reads them, and
+// the vtkPolyData lives only while write_vtp writes `data` (on 3.3M triangles copying them took
+// 0.4 s of a 2.3 s write, most of it first touches of the copies' fresh pages).
+
+/// A VTK array over `count` values at `values`, which VTK neither frees (save = 1) nor writes.
 template <class VtkArray, class T>
-vtkSmartPointer<vtkAbstractArray> make_vtk_array(const std::string& name, int components,
-                                                 const std::vector<T>& values) {
+vtkSmartPointer<VtkArray> view_of(const T* values, std::size_t count, int components) {
   static_assert(std::is_same_v<typename VtkArray::ValueType, T>, "array type must keep its width");
   auto array = vtkSmartPointer<VtkArray>::New();
-  array->SetName(name.c_str());
   array->SetNumberOfComponents(components);
-  array->SetNumberOfTuples(static_cast<vtkIdType>(values.size() / static_cast<std::size_t>(components)));
-  if (!values.empty()) std::memcpy(array->GetPointer(0), values.data(), values.size() * sizeof(T));
+  array->SetArray(const_cast<T*>(values), static_cast<vtkIdType>(count), 1);
+  return array;
+}
+
+template <class VtkArray, class T>
+vtkSmartPointer<vtkAbstractArray> view_of(const std::string& name, int components, const std::vector<T>& values) {
+  auto array = view_of<VtkArray>(values.data(), values.size(), components);
+  array->SetName(name.c_str());
   return array;
 }
 
 vtkSmartPointer<vtkAbstractArray> to_vtk(const DataArray& a) {
-  if (const auto* f = std::get_if<std::vector<float>>(&a.values))
-    return make_vtk_array<vtkFloatArray>(a.name, a.components, *f);
+  if (const auto* f = std::get_if<std::vector<float>>(&a.values)) return view_of<vtkFloatArray>(a.name, a.components, *f);
   if (const auto* i = std::get_if<std::vector<std::int32_t>>(&a.values))
-    return make_vtk_array<vtkIntArray>(a.name, a.components, *i);
-  return make_vtk_array<vtkUnsignedCharArray>(a.name, a.components, std::get<std::vector<std::uint8_t>>(a.values));
+    return view_of<vtkIntArray>(a.name, a.components, *i);
+  return view_of<vtkUnsignedCharArray>(a.name, a.components, std::get<std::vector<std::uint8_t>>(a.values));
 }
 
+/// Cells whose offsets and indices all fit an Int32 (offsets ascend: the last is the largest)
+/// are viewed as VTK's 32-bit cell storage (the file's `connectivity` and `offsets` are then
+/// Int32: half the bytes of vtkIdType's Int64); others are copied to 64-bit storage.
 vtkSmartPointer<vtkCellArray> to_vtk(const CellArray& cells) {
-  vtkNew<vtkIdTypeArray> offsets;
-  offsets->SetNumberOfValues(static_cast<vtkIdType>(cells.offsets.size()));
-  for (std::size_t k = 0; k < cells.offsets.size(); ++k)
-    offsets->SetValue(static_cast<vtkIdType>(k), static_cast<vtkIdType>(cells.offsets[k]));
-  vtkNew<vtkIdTypeArray> connectivity;
-  connectivity->SetNumberOfValues(static_cast<vtkIdType>(cells.indices.size()));
-  for (std::size_t k = 0; k < cells.indices.size(); ++k)
-    connectivity->SetValue(static_cast<vtkIdType>(k), static_cast<vtkIdType>(cells.indices[k]));
+  constexpr std::uint32_t max32 = std::numeric_limits<std::int32_t>::max();
+  const bool fits32 = cells.offsets.back() <= max32 &&
+                      std::all_of(cells.indices.begin(), cells.indices.end(), [](std::uint32_t i) { return i <= max32; });
   auto result = vtkSmartPointer<vtkCellArray>::New();
-  result->SetData(offsets, connectivity);
+  if (fits32) {
+    // uint32 values below 2^31 read as int32 are the same numbers (and may alias: same width).
+    const auto as32 = [](const std::vector<std::uint32_t>& v) {
+      return view_of<vtkTypeInt32Array>(reinterpret_cast<const std::int32_t*>(v.data()), v.size(), 1);
+    };
+    result->SetData(as32(cells.offsets).Get(), as32(cells.indices).Get());
+    return result;
+  }
+  const auto copy64 = [](const std::vector<std::uint32_t>& v) {
+    auto array = vtkSmartPointer<vtkTypeInt64Array>::New();
+    array->SetNumberOfValues(static_cast<vtkIdType>(v.size()));
+    std::copy(v.begin(), v.end(), array->GetPointer(0));
+    return array;
+  };
+  result->SetData(copy64(cells.offsets).Get(), copy64(cells.indices).Get());
   return result;
 }
 
 vtkSmartPointer<vtkPolyData> to_vtk(const PolyData& data) {
   auto poly = vtkSmartPointer<vtkPolyData>::New();
 
+  static_assert(sizeof(Vec3f) == 3 * sizeof(float));
   vtkNew<vtkPoints> points;
-  points->SetDataTypeToFloat();
-  points->SetNumberOfPoints(static_cast<vtkIdType>(data.points.size()));
-  for (std::size_t i = 0; i < data.points.size(); ++i) {
-    const Vec3f& p = data.points[i];
-    const float xyz[3] = {p.x, p.y, p.z};
-    points->SetPoint(static_cast<vtkIdType>(i), xyz);
-  }
+  points->SetData(view_of<vtkFloatArray>(reinterpret_cast<const float*>(data.points.data()), 3 * data.points.size(), 3));
   poly->SetPoints(points);
   if (data.verts.size() > 0) poly->SetVerts(to_vtk(data.verts));
   if (data.lines.size() > 0) poly->SetLines(to_vtk(data.lines));
