@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   try {
     quadvis::io::check_output_folder(out);
-    const quadvis::Mesh mesh = quadvis::io::read_mesh(in);
+    const quadvis::Mesh mesh = quadvis::io::read_mesh(in, quadvis::MeshDiagnosis::none);
     const quadvis::Mesh finer = quadvis::scenes::subdivide(mesh, levels);
     quadvis::io::write_mesh(out, finer);
     fmt::print("{}: {} triangles, {} vertices\n", out, finer.triangles.size(), finer.positions.size());

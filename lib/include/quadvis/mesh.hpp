@@ -66,9 +66,9 @@ bool skips(const Mesh& mesh, const Ray& ray, std::uint32_t triangle);
 void diagnose(Mesh& mesh);
 
 /// Whether io::read_mesh fills Mesh::diagnostics: `full` runs diagnose() and counts the faces
-/// OpenMesh's halfedge mesh could not hold by building one — on large meshes about half of the
-/// import's time and its largest allocation (3.3M triangles: 1.3 s of 3.1 s); `none` leaves them
-/// zero, for whoever does not report them (every command but `info`).
+/// OpenMesh's halfedge mesh could not hold by building one — on large meshes most of the
+/// import's time and its largest allocation (a 3.3M-triangle PLY: 3.3 s with them, 1.2 s
+/// without); `none` leaves them zero, for whoever does not report them (every command but `info`).
 enum class MeshDiagnosis { full, none };
 
 }  // namespace quadvis

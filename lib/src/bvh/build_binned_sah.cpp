@@ -473,6 +473,13 @@ class SmallBuilder {
   Box box_[kExactSweepMax];
 };
 
+/// A SmallBuilder's subtree, out of line so that its arrays (a kilobyte and more) are not in
+/// every frame of build_serial's recursion.
+[[gnu::noinline]] void build_small(const Context& ctx, std::uint32_t begin, std::uint32_t n, int depth,
+                                   std::pmr::vector<BinaryNode>& out) {
+  SmallBuilder(ctx, begin, n, out).build(depth);
+}
+
 /// Partitions [begin, end), a range of more than kExactSweepMax primitives (more than a leaf
 /// holds, so it is always split), at `mid`; `left` and `right` get the two sides' bounds.
 void split_range(const Context& ctx, std::uint32_t begin, std::uint32_t end, int depth, const RangeBounds& range,
@@ -488,7 +495,7 @@ void split_range(const Context& ctx, std::uint32_t begin, std::uint32_t end, int
 void build_serial(const Context& ctx, std::uint32_t begin, std::uint32_t end, int depth, const RangeBounds& range,
                   std::pmr::vector<BinaryNode>& out) {
   if (end - begin <= kExactSweepMax) {
-    SmallBuilder(ctx, begin, end - begin, out).build(depth);
+    build_small(ctx, begin, end - begin, depth, out);
     return;
   }
   const std::size_t self = out.size();
@@ -552,7 +559,9 @@ std::size_t node_count(const BuildNode& b) {
 BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
                            const BuildOptions& options, unsigned leaf_packing) {
   if (leaf_packing < 1) throw std::invalid_argument("leaf_packing must be at least 1");
-  if (options.max_leaf_size < 1 || options.max_leaf_size > 16)
+  // split_range always splits a range above kExactSweepMax: no leaf may hold that many.
+  static_assert(kExactSweepMax == 16, "max_leaf_size's bound below is kExactSweepMax");
+  if (options.max_leaf_size < 1 || options.max_leaf_size > kExactSweepMax)
     throw std::invalid_argument("max_leaf_size must be in 1..16");
   if (options.bins < 2 || options.bins > kMaxBins) throw std::invalid_argument("bins must be in 2..64");
   if (boxes.size() != centroids.size()) throw std::invalid_argument("boxes and centroids differ in size");

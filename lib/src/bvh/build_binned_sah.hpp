@@ -34,7 +34,7 @@ struct BinaryBvh {
 };
 
 /// Builds over primitives i with boxes[i], centroids[i]. Leaves hold at most
-/// options.max_leaf_size primitives. Below depth kMaxBinaryDepth - 32 the SAH chooses; past it
+/// options.max_leaf_size primitives. Below depth kMaxBinaryDepth - 33 the SAH chooses; past it
 /// the range is split at its median, so the depth never exceeds kMaxBinaryDepth.
 /// `leaf_packing`: how many triangles one test covers (4 for the quad-BVH's packed leaves,
 /// 1 for the binary BVH); the SAH counts a leaf's cost in those tests, so the quad-BVH gets
