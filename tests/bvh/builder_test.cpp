@@ -296,47 +296,6 @@ std::uint32_t subtree_count(const BinaryBvh& b, std::uint32_t i) {
   return n.leaf() ? n.count : subtree_count(b, i + 1) + subtree_count(b, n.index);
 }
 
-TEST(BinnedSah, ExactSweepOfSmallRangesFindsTheCheapestSplitByBruteForce) {
-  // For 5..16 random boxes (more than a leaf holds, so the root must split), the root's split
-  // costs what the cheapest of all 3 x (n - 1) splits of the centroid orders costs, computed
-  // here by brute force.
-  std::mt19937 rng(7);
-  std::uniform_real_distribution<float> pos(0.0f, 10.0f), size(0.01f, 3.0f);
-  int checked = 0;
-  for (int trial = 0; trial < 300; ++trial) {
-    const std::uint32_t n = 5 + std::uint32_t(trial % 12);
-    const unsigned packing = trial % 2 ? 4 : 1;
-    std::vector<Aabb> boxes;
-    for (std::uint32_t i = 0; i < n; ++i) {
-      const Vec3f lo{pos(rng), pos(rng), pos(rng)};
-      boxes.push_back({lo, lo + Vec3f{size(rng), size(rng), size(rng)}});
-    }
-    const bvh::Primitives p = primitives_of(boxes);
-    const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {4, 16}, packing);
-    expect_valid_tree(b, p, 4);
-    ASSERT_FALSE(b.nodes[0].leaf());
-    const std::uint32_t l = 1, r = b.nodes[0].index;
-    const double got = double(b.nodes[l].bounds.half_area()) * tests(subtree_count(b, l), packing) +
-                       double(b.nodes[r].bounds.half_area()) * tests(subtree_count(b, r), packing);
-    double best = std::numeric_limits<double>::infinity();
-    for (int a = 0; a < 3; ++a) {
-      std::vector<std::uint32_t> order(n);
-      std::iota(order.begin(), order.end(), 0u);
-      std::sort(order.begin(), order.end(), [&](std::uint32_t x, std::uint32_t y) {
-        return p.centroids[x][a] < p.centroids[y][a] || (p.centroids[x][a] == p.centroids[y][a] && x < y);
-      });
-      for (std::uint32_t k = 1; k < n; ++k) {
-        Aabb lb, rb;
-        for (std::uint32_t i = 0; i < n; ++i) (i < k ? lb : rb).extend(p.boxes[order[i]]);
-        best = std::min(best, double(lb.half_area()) * tests(k, packing) + double(rb.half_area()) * tests(n - k, packing));
-      }
-    }
-    EXPECT_NEAR(got, best, 1e-5 * best) << "trial " << trial << " n " << n;
-    ++checked;
-  }
-  EXPECT_EQ(checked, 300);
-}
-
 /// The primitives (input indices) of the subtree at node i.
 void subtree_prims(const BinaryBvh& b, std::uint32_t i, std::vector<std::uint32_t>& out) {
   const BinaryNode& n = b.nodes[i];
@@ -366,23 +325,53 @@ double brute_force_split(const bvh::Primitives& p, std::vector<std::uint32_t> pr
   return best;
 }
 
+/// n random boxes in [0, 10]^3, sides 0.01..3: the inputs of the small-range tests.
+std::vector<Aabb> random_boxes(std::mt19937& rng, std::uint32_t n) {
+  std::uniform_real_distribution<float> pos(0.0f, 10.0f), size(0.01f, 3.0f);
+  std::vector<Aabb> boxes;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const Vec3f lo{pos(rng), pos(rng), pos(rng)};
+    boxes.push_back({lo, lo + Vec3f{size(rng), size(rng), size(rng)}});
+  }
+  return boxes;
+}
+
+TEST(BinnedSah, ExactSweepOfSmallRangesFindsTheCheapestSplitByBruteForce) {
+  // For 5..16 random boxes (more than a leaf holds, so the root must split), the root's split
+  // costs what the cheapest of all 3 x (n - 1) splits of the centroid orders costs, computed
+  // here by brute force.
+  std::mt19937 rng(7);
+  int checked = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const std::uint32_t n = 5 + std::uint32_t(trial % 12);
+    const unsigned packing = trial % 2 ? 4 : 1;
+    const bvh::Primitives p = primitives_of(random_boxes(rng, n));
+    const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {4, 16}, packing);
+    expect_valid_tree(b, p, 4);
+    ASSERT_FALSE(b.nodes[0].leaf());
+    const std::uint32_t l = 1, r = b.nodes[0].index;
+    const double got = double(b.nodes[l].bounds.half_area()) * tests(subtree_count(b, l), packing) +
+                       double(b.nodes[r].bounds.half_area()) * tests(subtree_count(b, r), packing);
+    std::vector<std::uint32_t> all(n);
+    std::iota(all.begin(), all.end(), 0u);
+    const double best = brute_force_split(p, all, packing);
+    EXPECT_NEAR(got, best, 1e-5 * best) << "trial " << trial << " n " << n;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 300);
+}
+
 TEST(BinnedSah, EveryNodeOfASmallRangeIsItsCheapestSplitOrALeafTheSahPrefers) {
   // Below the root too: the small-range builder sorts once and hands each child its own
   // sub-sequences of the sorted orders; a child given a wrong order (unsorted, or someone
   // else's primitives) splits worse than the brute force of its own primitives.
   std::mt19937 rng(11);
-  std::uniform_real_distribution<float> pos(0.0f, 10.0f), size(0.01f, 3.0f);
   int inner = 0, leaves = 0;
   for (int trial = 0; trial < 200; ++trial) {
     const std::uint32_t n = 5 + std::uint32_t(trial % 12);
     const unsigned packing = trial % 2 ? 4 : 1;
     const unsigned max_leaf = trial % 3 ? 4 : 2;
-    std::vector<Aabb> boxes;
-    for (std::uint32_t i = 0; i < n; ++i) {
-      const Vec3f lo{pos(rng), pos(rng), pos(rng)};
-      boxes.push_back({lo, lo + Vec3f{size(rng), size(rng), size(rng)}});
-    }
-    const bvh::Primitives p = primitives_of(boxes);
+    const bvh::Primitives p = primitives_of(random_boxes(rng, n));
     const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {max_leaf, 16}, packing);
     expect_valid_tree(b, p, max_leaf);
     for (std::uint32_t i = 0; i < b.nodes.size(); ++i) {
