@@ -350,8 +350,8 @@ bool prefers_leaf(const Context& ctx, std::uint32_t n, double area, double split
 }
 
 /// The subtree of a small range (at most kExactSweepMax primitives), built on this thread by
-/// exact sweeps: every split of every node is the cheapest of the
-/// 3 x (m - 1) splits of its primitives' centroid orders. The centroids are sorted once per axis
+/// exact sweeps: every split of every node is the cheapest of the 3 x (m - 1) splits of its
+/// primitives' centroid orders. The centroids are sorted once per axis
 /// (ties by position in the range, which the input alone fixes, so the result is deterministic),
 /// and a split hands each child the sub-sequences of its own primitives, still sorted, so no
 /// node below sorts again. The primitives are copied in once and written back leaf by leaf.
@@ -429,6 +429,8 @@ class SmallBuilder {
   /// split_range's decision for a node of m primitives: false for a leaf, else the split (the
   /// first split.bin primitives of lists[split.axis] go left).
   bool choose(const Lists& lists, std::uint32_t m, const Box& all, int depth, Split& split) const {
+    // A leaf that fits one packed test costs area x 1; any split costs that for the node visit
+    // alone, plus its children: the SAH always keeps the leaf, so there is nothing to sweep.
     if (m <= 1 || (m <= ctx_.max_leaf && m <= ctx_.packing)) return false;
     Split best;
     if (depth < kSahDepthLimit) {
