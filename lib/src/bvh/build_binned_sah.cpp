@@ -40,6 +40,9 @@ constexpr unsigned kExactSweepMax = 16;
 // tree decides most of the SAH, its few nodes make the longer sweep cheap, and the binning pass
 // costs the same for any bin count.
 constexpr std::uint32_t kFineBinning = 64;
+// partition's block: ranges of at least two are partitioned branch-free (at most 256: the
+// offsets are bytes).
+constexpr std::uint32_t kPartitionBlock = 32;
 // Past this depth, median splits only: log2(2^32) more levels at most keeps the depth
 // within kMaxBinaryDepth, which bounds the traversal stacks.
 constexpr int kSahDepthLimit = kMaxBinaryDepth - 33;
@@ -189,6 +192,13 @@ RangeBounds range_bounds(const Context& ctx, std::uint32_t begin, std::uint32_t 
 /// Moves the primitives of [begin, end) whose centroid falls in a bin below `split` on `axis`
 /// to the front; returns where the others start. The centroid bounds of both sides come out
 /// of the same pass, and their box bounds from the bins, so no node needs a pass of its own.
+///
+/// Which side a primitive goes to is as good as random to the branch predictor, so large
+/// ranges are partitioned without a branch per primitive (block partitioning, as in Edelkamp
+/// and Weiss' BlockQuicksort): a block of kPartitionBlock primitives at each end is classified
+/// into a list of the misplaced ones' offsets, the two lists are swapped pairwise, and an end
+/// moves on when its list is used up. What is left between the ends (less than two blocks)
+/// is partitioned by the plain two-cursor loop.
 std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, unsigned split,
                         std::uint32_t begin, std::uint32_t end, Aabb& left_centroids,
                         Aabb& right_centroids) {
@@ -200,18 +210,55 @@ std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, uns
   const float lo = map.lo[axis], scale = map.scale[axis], threshold = float(split);
   const auto left = [&](const PrimRef& p) { return !((p.c[axis] - lo) * scale >= threshold); };
   Box lc = Box::empty(), rc = Box::empty();
+  const __m128 inf = _mm_set1_ps(INFINITY), ninf = _mm_set1_ps(-INFINITY);
+  // A primitive's centroid into the bounds of its side, without a branch. Every primitive is
+  // classified once in a block, and those of the last blocks once more by the loop below:
+  // harmless, a union is idempotent.
+  const auto add = [&](const PrimRef& p, bool is_left) {
+    const __m128 c = centroid_raw(p);
+    const __m128 m = _mm_castsi128_ps(_mm_set1_epi32(-int(is_left)));
+    lc.lo = _mm_min_ps(lc.lo, _mm_blendv_ps(inf, c, m));
+    lc.hi = _mm_max_ps(lc.hi, _mm_blendv_ps(ninf, c, m));
+    rc.lo = _mm_min_ps(rc.lo, _mm_blendv_ps(c, inf, m));
+    rc.hi = _mm_max_ps(rc.hi, _mm_blendv_ps(c, ninf, m));
+  };
   std::uint32_t i = begin, j = end;
+  // The blocks [i, i + B) and [j - B, j): offsets of the primitives on the wrong side, from
+  // start_* on, count_* of them not yet swapped.
+  constexpr std::uint32_t B = kPartitionBlock;
+  std::uint8_t wrong_l[B], wrong_r[B];
+  std::uint32_t count_l = 0, count_r = 0, start_l = 0, start_r = 0;
+  while (j - i >= 2 * B) {
+    if (count_l == 0) {
+      start_l = 0;
+      for (std::uint32_t k = 0; k < B; ++k) {
+        const bool is_left = left(prims[i + k]);
+        add(prims[i + k], is_left);
+        wrong_l[count_l] = std::uint8_t(k);
+        count_l += !is_left;
+      }
+    }
+    if (count_r == 0) {
+      start_r = 0;
+      for (std::uint32_t k = 0; k < B; ++k) {
+        const bool is_left = left(prims[j - 1 - k]);
+        add(prims[j - 1 - k], is_left);
+        wrong_r[count_r] = std::uint8_t(k);
+        count_r += is_left;
+      }
+    }
+    const std::uint32_t m = std::min(count_l, count_r);
+    for (std::uint32_t k = 0; k < m; ++k)
+      std::swap(prims[i + wrong_l[start_l + k]], prims[j - 1 - wrong_r[start_r + k]]);
+    count_l -= m, count_r -= m, start_l += m, start_r += m;
+    if (count_l == 0) i += B;
+    if (count_r == 0) j -= B;
+  }
+  // [begin, i) is all left, [j, end) all right: the rest (a block with misplaced primitives
+  // left in it among them) by two cursors.
   for (;;) {
-    while (i < j && left(prims[i])) {
-      const __m128 c = centroid_raw(prims[i++]);
-      lc.lo = _mm_min_ps(lc.lo, c);
-      lc.hi = _mm_max_ps(lc.hi, c);
-    }
-    while (i < j && !left(prims[j - 1])) {
-      const __m128 c = centroid_raw(prims[--j]);
-      rc.lo = _mm_min_ps(rc.lo, c);
-      rc.hi = _mm_max_ps(rc.hi, c);
-    }
+    while (i < j && left(prims[i])) add(prims[i++], true);
+    while (i < j && !left(prims[j - 1])) add(prims[--j], false);
     if (i >= j) break;
     std::swap(prims[i], prims[j - 1]);
   }
