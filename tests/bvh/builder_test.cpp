@@ -288,6 +288,26 @@ TEST(BinnedSah, CentroidsOnALineAreSortedAlongIt) {
     EXPECT_LT(p.centroids[b.prim_index[k - 1]].y, p.centroids[b.prim_index[k]].y);
 }
 
+TEST(BinnedSah, TiedCentroidsOnALineKeepTheirInputOrder) {
+  // As above, but 15 boxes on 5 values of y, three each, and tied boxes equal: every split
+  // between two of them costs the same, and the first cheapest (in the sorted order, ties by
+  // position) is taken, so the leaves are in y order and, among equal y, in input order.
+  std::vector<Aabb> boxes;
+  for (int i = 0; i < 15; ++i) {
+    const float y = float((i * 2) % 5);
+    boxes.push_back({{0, y, 0}, {1, y + 0.5f, 1}});
+  }
+  const bvh::Primitives p = primitives_of(boxes);
+  const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {1, 16}, 1);
+  expect_valid_tree(b, p, 1);
+  ASSERT_EQ(b.prim_index.size(), 15u);
+  for (std::size_t k = 1; k < b.prim_index.size(); ++k) {
+    const std::uint32_t before = b.prim_index[k - 1], after = b.prim_index[k];
+    const float y0 = p.centroids[before].y, y1 = p.centroids[after].y;
+    EXPECT_TRUE(y0 < y1 || (y0 == y1 && before < after)) << "leaves " << k - 1 << " and " << k;
+  }
+}
+
 /// Leaf-test count for n primitives packed `packing` to a test.
 double tests(std::uint32_t n, unsigned packing) { return double((n + packing - 1) / packing); }
 
@@ -336,6 +356,18 @@ std::vector<Aabb> random_boxes(std::mt19937& rng, std::uint32_t n) {
   return boxes;
 }
 
+/// n random boxes on a coarse grid (corners at 0..3, sides 1 or 2, on each axis): most
+/// centroids tie with another on every axis.
+std::vector<Aabb> grid_boxes(std::mt19937& rng, std::uint32_t n) {
+  std::uniform_int_distribution<int> pos(0, 3), size(1, 2);
+  std::vector<Aabb> boxes;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const Vec3f lo{float(pos(rng)), float(pos(rng)), float(pos(rng))};
+    boxes.push_back({lo, lo + Vec3f{float(size(rng)), float(size(rng)), float(size(rng))}});
+  }
+  return boxes;
+}
+
 TEST(BinnedSah, ExactSweepOfSmallRangesFindsTheCheapestSplitByBruteForce) {
   // For 5..16 random boxes (more than a leaf holds, so the root must split), the root's split
   // costs what the cheapest of all 3 x (n - 1) splits of the centroid orders costs, computed
@@ -361,17 +393,15 @@ TEST(BinnedSah, ExactSweepOfSmallRangesFindsTheCheapestSplitByBruteForce) {
   EXPECT_EQ(checked, 300);
 }
 
-TEST(BinnedSah, EveryNodeOfASmallRangeIsItsCheapestSplitOrALeafTheSahPrefers) {
-  // Below the root too: the small-range builder sorts once and hands each child its own
-  // sub-sequences of the sorted orders; a child given a wrong order (unsorted, or someone
-  // else's primitives) splits worse than the brute force of its own primitives.
-  std::mt19937 rng(11);
-  int inner = 0, leaves = 0;
+/// Every node of 200 small ranges made by `boxes` (rng, n) is the cheapest split of its own
+/// primitives by brute force, or a leaf the SAH prefers; the counts of the nodes checked.
+template <class Boxes>
+void expect_every_small_node_cheapest(std::mt19937& rng, Boxes boxes, int& inner, int& leaves) {
   for (int trial = 0; trial < 200; ++trial) {
     const std::uint32_t n = 5 + std::uint32_t(trial % 12);
     const unsigned packing = trial % 2 ? 4 : 1;
     const unsigned max_leaf = trial % 3 ? 4 : 2;
-    const bvh::Primitives p = primitives_of(random_boxes(rng, n));
+    const bvh::Primitives p = primitives_of(boxes(rng, n));
     const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {max_leaf, 16}, packing);
     expect_valid_tree(b, p, max_leaf);
     for (std::uint32_t i = 0; i < b.nodes.size(); ++i) {
@@ -395,7 +425,26 @@ TEST(BinnedSah, EveryNodeOfASmallRangeIsItsCheapestSplitOrALeafTheSahPrefers) {
       ++inner;
     }
   }
+}
+
+TEST(BinnedSah, EveryNodeOfASmallRangeIsItsCheapestSplitOrALeafTheSahPrefers) {
+  // Below the root too: the small-range builder sorts once and hands each child its own
+  // sub-sequences of the sorted orders; a child given a wrong order (unsorted, or someone
+  // else's primitives) splits worse than the brute force of its own primitives.
+  std::mt19937 rng(11);
+  int inner = 0, leaves = 0;
+  expect_every_small_node_cheapest(rng, random_boxes, inner, leaves);
   EXPECT_GT(inner, 400);  // most nodes below the roots too
+  EXPECT_GT(leaves, 10);
+}
+
+TEST(BinnedSah, EveryNodeOfASmallRangeWithTiedCentroidsIsItsCheapestSplit) {
+  // The same with centroids tied on every axis: the sorted orders put equal centroids in input
+  // order (as the brute force does), each primitive exactly once.
+  std::mt19937 rng(13);
+  int inner = 0, leaves = 0;
+  expect_every_small_node_cheapest(rng, grid_boxes, inner, leaves);
+  EXPECT_GT(inner, 400);
   EXPECT_GT(leaves, 10);
 }
 

@@ -423,19 +423,34 @@ class SmallBuilder {
  private:
   using Lists = std::array<const std::uint8_t*, 3>;
 
-  /// Insertion sort of one integer key per primitive: the centroid's float bits made to order
-  /// as integers (-0 first made +0), above the position in the range.
+  /// The primitives' order by centroid on `axis`, ties by position in the range, without a
+  /// data-dependent branch (a sort's compares are coin flips to the branch predictor): each
+  /// primitive's rank is the count of keys below its own, plus of equal keys before it. A key
+  /// is the centroid's float bits made to order as signed integers (-0 first made +0), so
+  /// every float, NaN too, has its place.
   void sort_axis(int axis, std::uint8_t* out) const {
-    std::uint64_t key[kExactSweepMax];
-    for (std::uint32_t i = 0; i < n_; ++i) {
-      const std::uint32_t b = std::bit_cast<std::uint32_t>(prim_[i].c[axis] + 0.0f);
-      const std::uint32_t ordered = b ^ (std::uint32_t(std::int32_t(b) >> 31) | 0x80000000u);
-      const std::uint64_t k = (std::uint64_t(ordered) << 8) | i;
-      std::uint32_t j = i;
-      for (; j > 0 && key[j - 1] > k; --j) key[j] = key[j - 1];
-      key[j] = k;
+    alignas(16) std::int32_t key[kExactSweepMax];
+    const std::uint32_t padded = (n_ + 3) & ~3u;
+    for (std::uint32_t i = 0; i < padded; ++i) {
+      const std::uint32_t b = std::bit_cast<std::uint32_t>(prim_[std::min(i, n_ - 1)].c[axis] + 0.0f);
+      // The padding lanes come after every primitive and equal none before it, so count for none.
+      key[i] = i < n_ ? std::int32_t(b ^ (std::uint32_t(std::int32_t(b) >> 31) >> 1)) : INT32_MAX;
     }
-    for (std::uint32_t i = 0; i < n_; ++i) out[i] = std::uint8_t(key[i]);
+    const __m128i lane = _mm_setr_epi32(0, 1, 2, 3);
+    for (std::uint32_t i = 0; i < n_; ++i) {
+      const __m128i ki = _mm_set1_epi32(key[i]), before = _mm_set1_epi32(std::int32_t(i));
+      __m128i rank = _mm_setzero_si128();
+      for (std::uint32_t j = 0; j < padded; j += 4) {
+        const __m128i kj = _mm_load_si128(reinterpret_cast<const __m128i*>(key + j));
+        const __m128i index = _mm_add_epi32(lane, _mm_set1_epi32(std::int32_t(j)));
+        const __m128i below = _mm_cmpgt_epi32(ki, kj);
+        const __m128i tie = _mm_and_si128(_mm_cmpeq_epi32(ki, kj), _mm_cmpgt_epi32(before, index));
+        rank = _mm_sub_epi32(rank, _mm_or_si128(below, tie));
+      }
+      rank = _mm_add_epi32(rank, _mm_shuffle_epi32(rank, _MM_SHUFFLE(1, 0, 3, 2)));
+      rank = _mm_add_epi32(rank, _mm_shuffle_epi32(rank, _MM_SHUFFLE(2, 3, 0, 1)));
+      out[_mm_cvtsi128_si32(rank)] = std::uint8_t(i);
+    }
   }
 
   float centroid(std::uint8_t i, int axis) const { return prim_[i].c[axis]; }
@@ -463,9 +478,12 @@ class SmallBuilder {
     std::uint8_t child[3][kExactSweepMax];
     for (int axis = 0; axis < 3; ++axis) {
       std::uint32_t l = 0, r = k;
-      for (std::uint32_t i = 0; i < m; ++i) {
+      for (std::uint32_t i = 0; i < m; ++i) {  // no branch on the side: a coin flip too
         const std::uint8_t x = lists[axis][i];
-        child[axis][left[x] ? l++ : r++] = x;
+        const std::uint32_t goes_left = left[x];
+        child[axis][goes_left ? l : r] = x;
+        l += goes_left;
+        r += 1 - goes_left;
       }
     }
     node({child[0], child[1], child[2]}, k, child[split.axis], depth + 1);
