@@ -198,7 +198,7 @@ RangeBounds range_bounds(const Context& ctx, std::uint32_t begin, std::uint32_t 
 /// and Weiss' BlockQuicksort): a block of kPartitionBlock primitives at each end is classified
 /// into a list of the misplaced ones' offsets, the two lists are swapped pairwise, and an end
 /// moves on when its list is used up. What is left between the ends (less than two blocks)
-/// is partitioned by the plain two-cursor loop.
+/// goes through a buffer.
 std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, unsigned split,
                         std::uint32_t begin, std::uint32_t end, Aabb& left_centroids,
                         Aabb& right_centroids) {
@@ -254,17 +254,23 @@ std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, uns
     if (count_l == 0) i += B;
     if (count_r == 0) j -= B;
   }
-  // [begin, i) is all left, [j, end) all right: the rest (a block with misplaced primitives
-  // left in it among them) by two cursors.
-  for (;;) {
-    while (i < j && left(prims[i])) add(prims[i++], true);
-    while (i < j && !left(prims[j - 1])) add(prims[--j], false);
-    if (i >= j) break;
-    std::swap(prims[i], prims[j - 1]);
+  // [begin, i) is all left, [j, end) all right. The rest (less than two blocks, misplaced
+  // primitives of a block among them) through a buffer, each primitive written to the next
+  // place of its side, also without a branch.
+  PrimRef rest[2 * B];
+  std::uint32_t l = 0, r = j - i;
+  for (std::uint32_t k = i; k < j; ++k) {
+    const std::uint32_t is_left = left(prims[k]);
+    add(prims[k], is_left);
+    const std::uint32_t mask = 0u - is_left;
+    rest[(l & mask) | ((r - 1) & ~mask)] = prims[k];
+    l += is_left;
+    r -= 1 - is_left;
   }
+  std::copy(rest, rest + (j - i), prims.begin() + i);
   left_centroids = lc.aabb();
   right_centroids = rc.aabb();
-  return i;
+  return i + l;
 }
 
 void bin_range(const Context& ctx, const BinMapping4& map, std::uint32_t begin, std::uint32_t end, Bins& bins) {
@@ -480,8 +486,8 @@ class SmallBuilder {
       std::uint32_t l = 0, r = k;
       for (std::uint32_t i = 0; i < m; ++i) {  // no branch on the side: a coin flip too
         const std::uint8_t x = lists[axis][i];
-        const std::uint32_t goes_left = left[x];
-        child[axis][goes_left ? l : r] = x;
+        const std::uint32_t goes_left = left[x], mask = 0u - goes_left;
+        child[axis][(l & mask) | (r & ~mask)] = x;
         l += goes_left;
         r += 1 - goes_left;
       }
