@@ -21,6 +21,7 @@
 #include <new>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace quadvis::bvh {
 namespace {
@@ -43,6 +44,8 @@ constexpr std::uint32_t kFineBinning = 64;
 // partition's block: ranges of at least two are partitioned branch-free (at most 256: the
 // offsets are bytes).
 constexpr std::uint32_t kPartitionBlock = 32;
+// Ranges from kParallelBinning on are partitioned in pieces of about this many, in parallel.
+constexpr std::uint32_t kPartitionPiece = 1u << 12;
 // Past this depth, median splits only: log2(2^32) more levels at most keeps the depth
 // within kMaxBinaryDepth, which bounds the traversal stacks.
 constexpr int kSahDepthLimit = kMaxBinaryDepth - 33;
@@ -176,17 +179,33 @@ struct RangeBounds {
   Aabb boxes, centroids;
 };
 
+/// The boxes' and the centroids' bounds of [begin, end), on every core from kParallelBinning
+/// (unions are exact and order-independent: the same bounds either way).
 RangeBounds range_bounds(const Context& ctx, std::uint32_t begin, std::uint32_t end) {
-  Box b = Box::empty();
-  Box c = Box::empty();
-  for (std::uint32_t i = begin; i < end; ++i) {
-    const PrimRef& p = ctx.prims[i];
-    const __m128 cp = centroid_raw(p);
-    c.lo = _mm_min_ps(c.lo, cp);
-    c.hi = _mm_max_ps(c.hi, cp);
-    b.extend(Box::of(p));
-  }
-  return {b.aabb(), c.aabb()};
+  using Pair = std::pair<Box, Box>;  // boxes, centroids
+  const auto bound = [&](std::uint32_t from, std::uint32_t to, Pair acc) {
+    for (std::uint32_t i = from; i < to; ++i) {
+      const PrimRef& p = ctx.prims[i];
+      const __m128 cp = centroid_raw(p);
+      acc.second.lo = _mm_min_ps(acc.second.lo, cp);
+      acc.second.hi = _mm_max_ps(acc.second.hi, cp);
+      acc.first.extend(Box::of(p));
+    }
+    return acc;
+  };
+  const Pair empty{Box::empty(), Box::empty()};
+  const Pair all =
+      end - begin < kParallelBinning
+          ? bound(begin, end, empty)
+          : tbb::parallel_reduce(
+                tbb::blocked_range<std::uint32_t>(begin, end, 1u << 12), empty,
+                [&](const tbb::blocked_range<std::uint32_t>& r, Pair acc) { return bound(r.begin(), r.end(), acc); },
+                [](Pair a, const Pair& b) {
+                  a.first.extend(b.first);
+                  a.second.extend(b.second);
+                  return a;
+                });
+  return {all.first.aabb(), all.second.aabb()};
 }
 
 /// Moves the primitives of [begin, end) whose centroid falls in a bin below `split` on `axis`
@@ -199,9 +218,8 @@ RangeBounds range_bounds(const Context& ctx, std::uint32_t begin, std::uint32_t 
 /// into a list of the misplaced ones' offsets, the two lists are swapped pairwise, and an end
 /// moves on when its list is used up. What is left between the ends (less than two blocks)
 /// goes through a buffer.
-std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, unsigned split,
-                        std::uint32_t begin, std::uint32_t end, Aabb& left_centroids,
-                        Aabb& right_centroids) {
+std::uint32_t partition_block(const Context& ctx, const BinMapping& map, int axis, unsigned split,
+                              std::uint32_t begin, std::uint32_t end, Box& left_centroids, Box& right_centroids) {
   const std::span<PrimRef> prims = ctx.prims;
   // BinMapping4::bins(c)[axis] < split, on the one axis: with f = (c - lo) * scale (the same
   // float operations), the bin is below `split` exactly when f < split or f is NaN (binned to
@@ -268,9 +286,86 @@ std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, uns
     r -= 1 - is_left;
   }
   std::copy(rest, rest + (j - i), prims.begin() + i);
+  left_centroids.extend(lc);
+  right_centroids.extend(rc);
+  return i + l;
+}
+
+/// partition_block of a large range on every core: its kPartitionChunks pieces (a count that
+/// depends on the range's size alone, so the order is the same for any number of threads) are
+/// partitioned each on its own, which leaves as many right primitives below the final middle
+/// as left ones from it on, in at most one run per piece each; the k-th of the one are then
+/// swapped with the k-th of the other, in parallel too.
+std::uint32_t partition_parallel(const Context& ctx, const BinMapping& map, int axis, unsigned split,
+                                 std::uint32_t begin, std::uint32_t end, Box& left_centroids,
+                                 Box& right_centroids) {
+  struct Piece {
+    std::uint32_t begin, mid, end;
+    Box left, right;
+  };
+  constexpr std::uint32_t kMaxPieces = 64;
+  const std::uint32_t n = end - begin;
+  const std::uint32_t pieces = std::clamp<std::uint32_t>(n / kPartitionPiece, 1, kMaxPieces);
+  std::array<Piece, kMaxPieces> piece;
+  tbb::parallel_for(0u, pieces, [&](std::uint32_t k) {
+    Piece& p = piece[k];
+    p.begin = begin + std::uint32_t(std::uint64_t(n) * k / pieces);
+    p.end = begin + std::uint32_t(std::uint64_t(n) * (k + 1) / pieces);
+    p.left = p.right = Box::empty();
+    p.mid = partition_block(ctx, map, axis, split, p.begin, p.end, p.left, p.right);
+  });
+  std::uint32_t mid = begin;
+  for (std::uint32_t k = 0; k < pieces; ++k) {
+    mid += piece[k].mid - piece[k].begin;
+    left_centroids.extend(piece[k].left);
+    right_centroids.extend(piece[k].right);
+  }
+  // The runs on the wrong side of `mid`: a piece's right part below it, its left part above.
+  struct Run {
+    std::uint32_t at, length;
+  };
+  std::array<Run, kMaxPieces> right_below, left_above;
+  std::uint32_t runs_r = 0, runs_l = 0, wrong = 0;
+  for (std::uint32_t k = 0; k < pieces; ++k) {
+    const Piece& p = piece[k];
+    if (p.mid < mid) {
+      right_below[runs_r++] = {p.mid, std::min(p.end, mid) - p.mid};
+      wrong += std::min(p.end, mid) - p.mid;
+    }
+    if (p.mid > mid) {
+      const std::uint32_t from = std::max(p.begin, mid);
+      left_above[runs_l++] = {from, p.mid - from};
+    }
+  }
+  // The position of the k-th primitive of a list of runs.
+  struct Cursor {
+    const Run* run;
+    std::uint32_t offset;
+    Cursor(const Run* runs, std::uint32_t k) : run(runs), offset(k) {
+      while (offset >= run->length) offset -= (run++)->length;
+    }
+    std::uint32_t next() {
+      const std::uint32_t at = run->at + offset;
+      if (++offset == run->length) ++run, offset = 0;
+      return at;
+    }
+  };
+  tbb::parallel_for(tbb::blocked_range<std::uint32_t>(0, wrong, 1u << 12), [&](const tbb::blocked_range<std::uint32_t>& r) {
+    Cursor a(right_below.data(), r.begin()), b(left_above.data(), r.begin());
+    for (std::uint32_t k = r.begin(); k < r.end(); ++k) std::swap(ctx.prims[a.next()], ctx.prims[b.next()]);
+  });
+  return mid;
+}
+
+std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, unsigned split,
+                        std::uint32_t begin, std::uint32_t end, Aabb& left_centroids, Aabb& right_centroids) {
+  Box lc = Box::empty(), rc = Box::empty();
+  const std::uint32_t mid = end - begin < kParallelBinning
+                                ? partition_block(ctx, map, axis, split, begin, end, lc, rc)
+                                : partition_parallel(ctx, map, axis, split, begin, end, lc, rc);
   left_centroids = lc.aabb();
   right_centroids = rc.aabb();
-  return i + l;
+  return mid;
 }
 
 void bin_range(const Context& ctx, const BinMapping4& map, std::uint32_t begin, std::uint32_t end, Bins& bins) {
