@@ -215,8 +215,10 @@ double wide_sah(const BinaryBvh& b, const Mesh& mesh, const bvh::Primitives& p) 
 }
 
 TEST(BinnedSah, ValidTreeForEveryLeafSizeAndPackingOnMeshesAndSoups) {
+  // open_box(80) (64k triangles, in rows): ranges from 16k are partitioned in 4k pieces in
+  // parallel, and some of its pieces fall wholly on one side of the split.
   const std::vector<Mesh> meshes = {test::random_soup(20'000, 5), scenes::city_block(3), scenes::icosphere(4),
-                                    scenes::floor_with_wall(40)};
+                                    scenes::floor_with_wall(40), scenes::open_box(80)};
   for (const Mesh& mesh : meshes) {
     const bvh::Primitives p = bvh::gather_primitives(mesh);
     for (unsigned packing : {1u, 4u})
@@ -453,7 +455,9 @@ TEST(BinnedSah, SahNoWorseThanTheFullBinnedReferenceBuild) {
   // on curved, scattered and architectural geometry: never worse (today 0.3 to 2.3 % better).
   const auto check = [](const std::string& name, const Mesh& mesh) {
     const bvh::Primitives p = bvh::gather_primitives(mesh);
-    const double now = wide_sah(bvh::build_binned_sah(p.boxes, p.centroids, {}, 4), mesh, p);
+    const BinaryBvh tree = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
+    expect_valid_tree(tree, p, 4);
+    const double now = wide_sah(tree, mesh, p);
     const BinaryBvh ref_tree = reference::build_binned_sah(p, 4, 4);
     expect_valid_tree(ref_tree, p, 4);  // the reference itself is a valid tree
     const double ref = wide_sah(ref_tree, mesh, p);
@@ -474,13 +478,44 @@ TEST(BinnedSah, SahOnRegularGridsWithinATenthOfAPercentOfTheReference) {
   // least as cheap, can add up to a slightly worse tree (0.01 to 0.08 % on these): bounded.
   const auto check = [](const std::string& name, const Mesh& mesh) {
     const bvh::Primitives p = bvh::gather_primitives(mesh);
-    const double now = wide_sah(bvh::build_binned_sah(p.boxes, p.centroids, {}, 4), mesh, p);
+    const BinaryBvh tree = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
+    expect_valid_tree(tree, p, 4);
+    const double now = wide_sah(tree, mesh, p);
     const double ref = wide_sah(reference::build_binned_sah(p, 4, 4), mesh, p);
     EXPECT_LE(now, 1.001 * ref) << name;
   };
   check("floor_with_wall", scenes::floor_with_wall(100));
   check("grid_plane", scenes::grid_plane(150));
   check("well", scenes::well(1.0f, 3.0f, 200));
+}
+
+TEST(BinnedSah, LargeRangesWithPiecesWhollyOnOneSideOfTheSplitPartitionCompletely) {
+  // 32,768 boxes along x, so the root splits near the middle of x: ranges from 16k are
+  // partitioned in parallel in pieces of 4096 (8 here), and each piece's misplaced primitives
+  // are swapped with another's. Pieces 1 and 6 are wholly on the side they end up on (the
+  // leftmost and the rightmost eighth of x), the others mixed at random: a piece with nothing
+  // to give must not stall the swaps (each node's box must hold all of its subtree's primitives).
+  std::mt19937 rng(5);
+  constexpr std::uint32_t kPiece = 4096, kPieces = 8;
+  std::vector<std::uint32_t> order(kPiece * kPieces);
+  std::iota(order.begin(), order.end(), 0u);
+  // Slot k of the x order: 0..4095 to piece 1, the last 4096 to piece 6, the rest shuffled over
+  // the other six pieces.
+  std::vector<std::uint32_t> mixed(order.begin() + kPiece, order.end() - kPiece);
+  std::shuffle(mixed.begin(), mixed.end(), rng);
+  std::vector<Aabb> boxes(order.size());
+  std::size_t next = 0;
+  for (std::uint32_t piece = 0; piece < kPieces; ++piece)
+    for (std::uint32_t i = 0; i < kPiece; ++i) {
+      const std::uint32_t slot = piece == 1 ? i : piece == 6 ? std::uint32_t(order.size()) - kPiece + i : mixed[next++];
+      const float x = float(slot);
+      boxes[piece * kPiece + i] = {{x, 0, 0}, {x + 0.5f, 1, 1}};
+    }
+  const bvh::Primitives p = primitives_of(boxes);
+  for (unsigned leaf : {1u, 4u}) {
+    SCOPED_TRACE("leaf " + std::to_string(leaf));
+    expect_valid_tree(bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, leaf), p, leaf);
+  }
 }
 
 TEST(BinnedSah, SameTreeForOneAndManyThreadsWithParallelBinningAtTheRoot) {

@@ -44,7 +44,8 @@ constexpr std::uint32_t kFineBinning = 64;
 // partition's block: ranges of at least two are partitioned branch-free (at most 256: the
 // offsets are bytes).
 constexpr std::uint32_t kPartitionBlock = 32;
-// Ranges from kParallelBinning on are partitioned in pieces of about this many, in parallel.
+// Ranges from kParallelBinning on are partitioned in parallel, in n / kPartitionPiece pieces (at
+// most 64 of them: larger pieces from 256k primitives on).
 constexpr std::uint32_t kPartitionPiece = 1u << 12;
 // Past this depth, median splits only: log2(2^32) more levels at most keeps the depth
 // within kMaxBinaryDepth, which bounds the traversal stacks.
@@ -291,7 +292,7 @@ std::uint32_t partition_block(const Context& ctx, const BinMapping& map, int axi
   return i + l;
 }
 
-/// partition_block of a large range on every core: its kPartitionChunks pieces (a count that
+/// partition_block of a large range on every core: its pieces (a count that
 /// depends on the range's size alone, so the order is the same for any number of threads) are
 /// partitioned each on its own, which leaves as many right primitives below the final middle
 /// as left ones from it on, in at most one run per piece each; the k-th of the one are then
@@ -328,11 +329,13 @@ std::uint32_t partition_parallel(const Context& ctx, const BinMapping& map, int 
   std::uint32_t runs_r = 0, runs_l = 0, wrong = 0;
   for (std::uint32_t k = 0; k < pieces; ++k) {
     const Piece& p = piece[k];
-    if (p.mid < mid) {
+    // Only runs that hold a primitive: a piece all left below `mid` (or all right above it) has
+    // none, and Cursor::next steps over a run only when it reaches the run's end.
+    if (p.mid < mid && p.mid < p.end) {
       right_below[runs_r++] = {p.mid, std::min(p.end, mid) - p.mid};
       wrong += std::min(p.end, mid) - p.mid;
     }
-    if (p.mid > mid) {
+    if (p.mid > mid && p.mid > p.begin) {
       const std::uint32_t from = std::max(p.begin, mid);
       left_above[runs_l++] = {from, p.mid - from};
     }
@@ -532,11 +535,12 @@ class SmallBuilder {
   void sort_axis(int axis, std::uint8_t* out) const {
     alignas(16) std::int32_t key[kExactSweepMax];
     const std::uint32_t padded = (n_ + 3) & ~3u;
-    for (std::uint32_t i = 0; i < padded; ++i) {
-      const std::uint32_t b = std::bit_cast<std::uint32_t>(prim_[std::min(i, n_ - 1)].c[axis] + 0.0f);
-      // The padding lanes come after every primitive and equal none before it, so count for none.
-      key[i] = i < n_ ? std::int32_t(b ^ (std::uint32_t(std::int32_t(b) >> 31) >> 1)) : INT32_MAX;
+    for (std::uint32_t i = 0; i < n_; ++i) {
+      const std::uint32_t b = std::bit_cast<std::uint32_t>(prim_[i].c[axis] + 0.0f);
+      key[i] = std::int32_t(b ^ (std::uint32_t(std::int32_t(b) >> 31) >> 1));
     }
+    // The padding lanes come after every primitive and equal none before it, so count for none.
+    for (std::uint32_t i = n_; i < padded; ++i) key[i] = INT32_MAX;
     const __m128i lane = _mm_setr_epi32(0, 1, 2, 3);
     for (std::uint32_t i = 0; i < n_; ++i) {
       const __m128i ki = _mm_set1_epi32(key[i]), before = _mm_set1_epi32(std::int32_t(i));
