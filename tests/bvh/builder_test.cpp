@@ -523,9 +523,10 @@ TEST(BinnedSah, SameTreeForOneAndManyThreadsWithParallelBinningAtTheRoot) {
   // in parallel; the tree must not depend on how the work was split. 200k: the records (9.6
   // MB), the primitives' arrays and the trees are huge-page mappings of their own
   // (big_array.hpp), and with leaves of 1 the subtrees reserve about 400,000 nodes (12.8 MB)
-  // from arena chunks of at most 8 MiB: a chunk that fills starts the next.
-  for (const std::size_t triangles : {60'000u, 200'000u}) {
-    const Mesh mesh = test::random_soup(triangles, 17);
+  // from arena chunks of at most 8 MiB: a chunk that fills starts the next. open_box(80): a
+  // mesh in rows, where the parallel partition has pieces wholly on one side of a split.
+  for (const Mesh& mesh : {test::random_soup(60'000, 17), test::random_soup(200'000, 17), scenes::open_box(80)}) {
+    const std::size_t triangles = mesh.triangles.size();
     const bvh::Primitives p = bvh::gather_primitives(mesh);
     for (unsigned packing : {1u, 4u})
       for (unsigned leaf : {1u, 16u}) {

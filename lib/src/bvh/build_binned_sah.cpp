@@ -41,8 +41,7 @@ constexpr unsigned kExactSweepMax = 16;
 // tree decides most of the SAH, its few nodes make the longer sweep cheap, and the binning pass
 // costs the same for any bin count.
 constexpr std::uint32_t kFineBinning = 64;
-// partition's block: ranges of at least two are partitioned branch-free (at most 256: the
-// offsets are bytes).
+// partition_block's blocks, at both ends of a range (at most 256: the offsets are bytes).
 constexpr std::uint32_t kPartitionBlock = 32;
 // Ranges from kParallelBinning on are partitioned in parallel, in n / kPartitionPiece pieces (at
 // most 64 of them: larger pieces from 256k primitives on).
@@ -211,14 +210,15 @@ RangeBounds range_bounds(const Context& ctx, std::uint32_t begin, std::uint32_t 
 
 /// Moves the primitives of [begin, end) whose centroid falls in a bin below `split` on `axis`
 /// to the front; returns where the others start. The centroid bounds of both sides come out
-/// of the same pass, and their box bounds from the bins, so no node needs a pass of its own.
+/// of the same pass (extending left_centroids and right_centroids), and their box bounds from
+/// the bins, so no node needs a pass of its own.
 ///
-/// Which side a primitive goes to is as good as random to the branch predictor, so large
-/// ranges are partitioned without a branch per primitive (block partitioning, as in Edelkamp
+/// Which side a primitive goes to is as good as random to the branch predictor, so a range is
+/// partitioned without a branch per primitive (block partitioning, as in Edelkamp
 /// and Weiss' BlockQuicksort): a block of kPartitionBlock primitives at each end is classified
 /// into a list of the misplaced ones' offsets, the two lists are swapped pairwise, and an end
-/// moves on when its list is used up. What is left between the ends (less than two blocks)
-/// goes through a buffer.
+/// moves on when its list is used up. What is left between the ends (fewer than two blocks)
+/// goes through a buffer, also without a branch.
 std::uint32_t partition_block(const Context& ctx, const BinMapping& map, int axis, unsigned split,
                               std::uint32_t begin, std::uint32_t end, Box& left_centroids, Box& right_centroids) {
   const std::span<PrimRef> prims = ctx.prims;
@@ -360,6 +360,8 @@ std::uint32_t partition_parallel(const Context& ctx, const BinMapping& map, int 
   return mid;
 }
 
+/// partition_block, or partition_parallel from kParallelBinning primitives; the two sides'
+/// centroid bounds.
 std::uint32_t partition(const Context& ctx, const BinMapping& map, int axis, unsigned split,
                         std::uint32_t begin, std::uint32_t end, Aabb& left_centroids, Aabb& right_centroids) {
   Box lc = Box::empty(), rc = Box::empty();
