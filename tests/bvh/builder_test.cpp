@@ -518,6 +518,44 @@ TEST(BinnedSah, LargeRangesWithPiecesWhollyOnOneSideOfTheSplitPartitionCompletel
   }
 }
 
+TEST(BinnedSah, LargeRangesHandTheirChildrenTheirWholeCentroidBounds) {
+  // The children's centroid bounds come out of the partition (in parallel from 16k), and they
+  // set the children's bins. 32,768 boxes: L at x in [0, 1], R at x in [1000, 1001], both at y
+  // in [0, 1], but for S, 2,000 of R's at y in [50, 51] and first in the input (all in the first
+  // piece of the root's parallel partition). The root splits L from R (on x); R's cheapest split
+  // then cuts S off on y, which R's bins can only see if R's centroid bounds include S's: were
+  // they R's other primitives' alone, S would share its bin with some of them.
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  constexpr std::uint32_t kS = 2000, kL = 16384, kAll = 32768;
+  std::vector<Aabb> boxes;
+  for (std::uint32_t i = 0; i < kAll; ++i) {
+    // Input order: S, then L, then the rest of R.
+    const float x = (i >= kS && i < kS + kL) ? 0.0f : 1000.0f, y = i < kS ? 50.0f : 0.0f;
+    const Vec3f lo{x + 0.5f * unit(rng), y + 0.5f * unit(rng), 0.5f * unit(rng)};
+    boxes.push_back({lo, lo + Vec3f{0.5f, 0.5f, 0.5f}});
+  }
+  const bvh::Primitives p = primitives_of(boxes);
+  const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {4, 16}, 4);
+  expect_valid_tree(b, p, 4);
+  ASSERT_FALSE(b.nodes[0].leaf());
+  std::vector<std::uint32_t> s_prims(kS);
+  std::iota(s_prims.begin(), s_prims.end(), 0u);
+  // R: the root's child without L's first primitive; S: one of R's children.
+  std::vector<std::uint32_t> left;
+  subtree_prims(b, 1, left);
+  const std::uint32_t r = std::find(left.begin(), left.end(), kS) != left.end() ? b.nodes[0].index : 1;
+  ASSERT_FALSE(b.nodes[r].leaf());
+  bool found = false;
+  for (const std::uint32_t child : {r + 1, b.nodes[r].index}) {
+    std::vector<std::uint32_t> prims;
+    subtree_prims(b, child, prims);
+    std::sort(prims.begin(), prims.end());
+    found = found || prims == s_prims;
+  }
+  EXPECT_TRUE(found) << "no child of R holds exactly S";
+}
+
 TEST(BinnedSah, SameTreeForOneAndManyThreadsWithParallelBinningAtTheRoot) {
   // 60k primitives: the root and its children are binned in parallel and the subtrees built
   // in parallel; the tree must not depend on how the work was split. 200k: the records (9.6
