@@ -1,6 +1,7 @@
 // The binned-SAH builder: tree validity on ordinary and degenerate inputs, the exact sweep of
 // small ranges against brute force, SAH against the previous builder (kept here as a
-// reference), determinism across thread counts, the depth cap; the collapse's parallel packing;
+// reference), determinism across thread counts, the depth cap; the collapse's parallel packing
+// and its depth limit;
 // the memory the build's arrays come from (big_array.hpp).
 #include "bvh/big_array.hpp"
 #include "bvh/build_binned_sah.hpp"
@@ -614,6 +615,168 @@ TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOne
       if (!repeat) ++seen[block.id[lane]];
     }
   for (std::uint32_t t : p.triangle) ASSERT_EQ(seen[t], 1) << "triangle " << t;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The collapse's depth limit, against brute force on binary trees built by hand.
+
+/// A binary tree in the builder's layout (depth first, left child next) with one triangle a
+/// leaf, whose box is the leaf's: a fixture for collapse_to_wide alone.
+struct HandTree {
+  BinaryBvh bvh;
+  Mesh mesh;
+  std::vector<std::uint32_t> prim_triangle;
+
+  std::uint32_t leaf(Vec3f lo, Vec3f hi) {
+    const std::uint32_t v = std::uint32_t(mesh.positions.size());
+    mesh.positions.insert(mesh.positions.end(), {lo, hi, {lo.x, hi.y, hi.z}});
+    const std::uint32_t prim = std::uint32_t(prim_triangle.size());
+    prim_triangle.push_back(std::uint32_t(mesh.triangles.size()));
+    mesh.triangles.push_back({v, v + 1, v + 2});
+    bvh.prim_index.push_back(prim);
+    const std::uint32_t self = std::uint32_t(bvh.nodes.size());
+    BinaryNode n;
+    n.bounds.extend(lo);
+    n.bounds.extend(hi);
+    n.index = prim;
+    n.count = 1;
+    bvh.nodes.push_back(n);
+    return self;
+  }
+  /// An inner node over two subtrees made by `left` and `right` (called in that order).
+  template <class L, class R>
+  std::uint32_t inner(L left, R right) {
+    const std::uint32_t self = std::uint32_t(bvh.nodes.size());
+    bvh.nodes.push_back({});
+    const std::uint32_t l = left();
+    const std::uint32_t r = right();
+    BinaryNode n;
+    n.bounds = bvh.nodes[l].bounds;
+    n.bounds.extend(bvh.nodes[r].bounds);
+    n.index = r;
+    bvh.nodes[self] = n;
+    return self;
+  }
+};
+
+/// Four leaves in a balanced subtree spanning [o, o + s]^3, the quarters along x.
+std::uint32_t balanced_four(HandTree& t, Vec3f o, float s) {
+  const auto quarter = [&](int q) {
+    return [&t, o, s, q] {
+      return t.leaf({o.x + s * 0.25f * float(q), o.y, o.z}, {o.x + s * 0.25f * float(q + 1), o.y + s, o.z + s});
+    };
+  };
+  return t.inner([&] { return t.inner(quarter(0), quarter(1)); }, [&] { return t.inner(quarter(2), quarter(3)); });
+}
+
+/// Level k of a chain: a wide balanced subtree beside the (much smaller) rest of the chain,
+/// nested in a corner of it — the shape that leads the area-greedy collapse one wide level down
+/// per binary level: the balanced side is always wider, so it is opened, and the rest stays a slot.
+std::uint32_t nested_chain(HandTree& t, int k, int levels) {
+  const float s = std::ldexp(1.0f, -2 * k);
+  if (k == levels) return t.leaf({0, 0, 0}, {s, s, s});
+  return t.inner([&] { return balanced_four(t, {s * 0.25f, 0, 0}, s * 0.75f); },
+                 [&] { return nested_chain(t, k + 1, levels); });
+}
+
+/// Levels of the wide node made from inner node i at the fewest, by trying every set of at most
+/// four slots reachable from its two children by opening inner ones (a leaf slot counts 1, an
+/// inner slot 1 + its own fewest).
+int fewest_levels(const BinaryBvh& b, std::uint32_t i, std::vector<int>& memo) {
+  if (memo[i] >= 0) return memo[i];
+  const auto below_slot = [&](std::uint32_t s) { return b.nodes[s].leaf() ? 1 : 1 + fewest_levels(b, s, memo); };
+  std::vector<std::vector<std::uint32_t>> todo{{i + 1, b.nodes[i].index}};
+  int best = std::numeric_limits<int>::max();
+  while (!todo.empty()) {
+    const std::vector<std::uint32_t> cut = todo.back();
+    todo.pop_back();
+    int worst = 0;
+    for (std::uint32_t s : cut) worst = std::max(worst, below_slot(s));
+    best = std::min(best, worst);
+    if (cut.size() == 4) continue;
+    for (std::size_t k = 0; k < cut.size(); ++k) {
+      if (b.nodes[cut[k]].leaf()) continue;
+      std::vector<std::uint32_t> next = cut;
+      next[k] = cut[k] + 1;
+      next.push_back(b.nodes[cut[k]].index);
+      todo.push_back(next);
+    }
+  }
+  return memo[i] = best;
+}
+
+/// The collapse by area alone (opening the widest inner slot while there are fewer than four):
+/// its depth (root = 0, as BvhStats) and wide nodes.
+std::pair<int, std::size_t> greedy_collapse(const BinaryBvh& b, std::uint32_t i) {
+  std::vector<std::uint32_t> kids{i + 1, b.nodes[i].index};
+  while (kids.size() < 4) {
+    int widest = -1;
+    float area = -1.0f;
+    for (std::size_t k = 0; k < kids.size(); ++k)
+      if (!b.nodes[kids[k]].leaf() && b.nodes[kids[k]].bounds.half_area() > area) {
+        widest = int(k);
+        area = b.nodes[kids[k]].bounds.half_area();
+      }
+    if (widest < 0) break;
+    const std::uint32_t open = kids[std::size_t(widest)];
+    kids[std::size_t(widest)] = open + 1;
+    kids.push_back(b.nodes[open].index);
+  }
+  int depth = 0;
+  std::size_t nodes = 1;
+  for (std::uint32_t k : kids) {
+    if (b.nodes[k].leaf()) {
+      depth = std::max(depth, 1);
+      continue;
+    }
+    const auto [d, n] = greedy_collapse(b, k);
+    depth = std::max(depth, 1 + d);
+    nodes += n;
+  }
+  return {depth, nodes};
+}
+
+TEST(CollapseToWide, NoDeeperThanTwoLevelsBelowTheShallowestCollapseOnANestedChain) {
+  for (int levels : {6, 12, 20}) {
+    SCOPED_TRACE("levels " + std::to_string(levels));
+    HandTree t;
+    nested_chain(t, 0, levels);
+    std::vector<int> memo(t.bvh.nodes.size(), -1);
+    const int fewest = fewest_levels(t.bvh, 0, memo);
+    const int greedy = greedy_collapse(t.bvh, 0).first;
+    const bvh::WideBvh4 w = bvh::collapse_to_wide(t.bvh, t.mesh.positions, t.mesh.triangles, t.prim_triangle);
+    const BvhStats s = bvh::wide_stats(w.nodes, w.blocks.size(), t.prim_triangle.size());
+    EXPECT_GE(int(s.max_leaf_depth), fewest);
+    EXPECT_LE(int(s.max_leaf_depth), fewest + 2);
+    if (levels >= 12) {
+      EXPECT_GT(greedy, fewest + 2);  // by area alone it would go deeper: the limit acted
+    }
+    // Every triangle in one leaf slot, once.
+    std::vector<int> seen(t.mesh.triangles.size(), 0);
+    for (const bvh::Tri4& block : w.blocks) ++seen[block.id[0]];
+    for (std::size_t k = 0; k < seen.size(); ++k) EXPECT_EQ(seen[k], 1) << "triangle " << k;
+  }
+}
+
+TEST(CollapseToWide, TheAreaGreedyChoiceWhereverItStaysWithinTheDepthLimit) {
+  // On the builder's trees of these meshes the area-greedy collapse is within two levels of the
+  // shallowest, so the limit never overrules it: the same depth and the same nodes. (open_box(80):
+  // 64k triangles, a binary tree large enough for the levels to be computed in parallel.)
+  const std::vector<Mesh> meshes = {test::random_soup(20'000, 5), scenes::city_block(3), scenes::icosphere(4),
+                                    scenes::floor_with_wall(40), scenes::open_box(80)};
+  for (const Mesh& mesh : meshes) {
+    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
+    std::vector<int> memo(b.nodes.size(), -1);
+    const int fewest = fewest_levels(b, 0, memo);
+    const auto [greedy_depth, greedy_nodes] = greedy_collapse(b, 0);
+    SCOPED_TRACE("triangles " + std::to_string(p.triangle.size()) + " fewest " + std::to_string(fewest));
+    ASSERT_LE(greedy_depth, fewest + 2);
+    const bvh::WideBvh4 w = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+    const BvhStats s = bvh::wide_stats(w.nodes, w.blocks.size(), p.triangle.size());
+    EXPECT_EQ(int(s.max_leaf_depth), greedy_depth);
+    EXPECT_EQ(w.nodes.size(), greedy_nodes);
+  }
 }
 
 TEST(GatherPrimitives, BoxesAndCentroidsBitForBitThoseOfAabbExtendEvenForSignedZeros) {

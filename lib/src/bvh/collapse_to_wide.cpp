@@ -2,11 +2,53 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 
 namespace quadvis::bvh {
 namespace {
+
+/// Levels the wide tree may have beyond the fewest its binary tree collapses to: the greedy
+/// choice is overruled only where it would go deeper than that (see collapse_to_wide.hpp).
+constexpr int kDepthSlack = 2;
+
+/// Of a binary node, the fewest levels of wide nodes below a slot holding it (a leaf slot 1),
+/// when the slots of the wide node it becomes — and every wide node below — are chosen for
+/// depth alone: with[k - 1] with at most k slots covering its subtree's top (k = 1: the node
+/// itself), each slot counting its own levels; with[0] - 1 is the wide node's own.
+struct Shallow {
+  std::uint8_t with[3];
+};
+
+/// Shallow of an inner node from its children's, over the ways to cover the subtree's top with
+/// at most four slots (the left child taking j of them, the right 4 - j).
+[[gnu::always_inline]] inline Shallow shallow_of(Shallow a, Shallow b) {
+  const int a1 = a.with[0], a2 = a.with[1], a3 = a.with[2];
+  const int b1 = b.with[0], b2 = b.with[1], b3 = b.with[2];
+  const int whole = 1 + std::min(std::min(std::max(a1, b3), std::max(a2, b2)), std::max(a3, b1));
+  return {{std::uint8_t(whole), std::uint8_t(std::min(whole, std::max(a1, b1))),
+           std::uint8_t(std::min(whole, std::min(std::max(a1, b2), std::max(a2, b1))))}};
+}
+
+constexpr Shallow kLeafShallow{{1, 1, 1}};
+constexpr std::size_t kParallelShallow = std::size_t(1) << 14;
+
+/// shallow[k] for the nodes of the subtree of node i, which spans nodes [i, end) (depth first).
+void compute_shallow(const BinaryBvh& bvh, std::size_t i, std::size_t end, Shallow* shallow) {
+  const BinaryNode& n = bvh.nodes[i];
+  if (end - i < kParallelShallow || n.leaf()) {
+    // Children come after their parent: walk the range backwards.
+    for (std::size_t k = end; k-- > i;) {
+      const BinaryNode& m = bvh.nodes[k];
+      shallow[k] = m.leaf() ? kLeafShallow : shallow_of(shallow[k + 1], shallow[m.index]);
+    }
+    return;
+  }
+  tbb::parallel_invoke([&] { compute_shallow(bvh, i + 1, n.index, shallow); },
+                       [&] { compute_shallow(bvh, n.index, end, shallow); });
+  shallow[i] = shallow_of(shallow[i + 1], shallow[n.index]);
+}
 
 struct Collapser {
   const BinaryBvh& bvh;
@@ -18,6 +60,14 @@ struct Collapser {
   /// Leaves in the order their blocks were numbered: (binary node, first block).
   std::vector<std::pair<std::uint32_t, std::uint32_t>> leaves;
   std::uint32_t block_count = 0;
+
+  std::vector<Shallow> shallow;
+  /// No leaf of the wide tree deeper than this (root = 0; see collapse_to_wide.hpp).
+  int depth_limit = 0;
+
+  /// Whether a wide node at `depth` may keep binary node k as a slot: whether k's subtree can
+  /// still be collapsed within the depth limit.
+  bool within_limit(std::uint32_t k, int depth) const { return depth + shallow[k].with[0] <= depth_limit; }
 
   /// Numbers the leaf's blocks; they are packed later, in parallel (pack_leaf).
   std::uint32_t reserve_leaf(std::uint32_t binary_index) {
@@ -46,7 +96,7 @@ struct Collapser {
     }
   }
 
-  std::uint32_t collapse(std::uint32_t binary_index) {
+  std::uint32_t collapse(std::uint32_t binary_index, int depth) {
     const BinaryNode& root = bvh.nodes[binary_index];
     std::uint32_t kids[4];
     int n = 0;
@@ -56,18 +106,25 @@ struct Collapser {
       kids[n++] = binary_index + 1;
       kids[n++] = root.index;
       while (n < 4) {
-        int widest = -1;
-        float widest_area = -1.0f;
-        for (int i = 0; i < n; ++i) {
-          const BinaryNode& c = bvh.nodes[kids[i]];
-          if (!c.leaf() && c.bounds.half_area() > widest_area) {
-            widest = i;
-            widest_area = c.bounds.half_area();
+        // A slot the depth limit does not allow is opened first (only an inner one can be
+        // such: the limit was met where this node became a slot), then the widest inner one.
+        int pick = -1;
+        if (!within_limit(binary_index, depth))  // else no slot below it can break the limit
+          for (int i = 0; i < n && pick < 0; ++i)
+            if (!bvh.nodes[kids[i]].leaf() && !within_limit(kids[i], depth)) pick = i;
+        if (pick < 0) {
+          float widest_area = -1.0f;
+          for (int i = 0; i < n; ++i) {
+            const BinaryNode& c = bvh.nodes[kids[i]];
+            if (!c.leaf() && c.bounds.half_area() > widest_area) {
+              pick = i;
+              widest_area = c.bounds.half_area();
+            }
           }
         }
-        if (widest < 0) break;
-        const std::uint32_t open = kids[widest];
-        kids[widest] = open + 1;
+        if (pick < 0) break;
+        const std::uint32_t open = kids[pick];
+        kids[pick] = open + 1;
         kids[n++] = bvh.nodes[open].index;
       }
     }
@@ -86,7 +143,7 @@ struct Collapser {
         node.child[i] = kLeafBit | reserve_leaf(kids[i]);
         node.blocks[i] = std::uint8_t((c.count + 3) / 4);
       } else {
-        node.child[i] = collapse(kids[i]);
+        node.child[i] = collapse(kids[i], depth + 1);
       }
     }
     out.nodes[self] = node;
@@ -101,9 +158,13 @@ WideBvh4 collapse_to_wide(const BinaryBvh& bvh, std::span<const Vec3f> positions
   WideBvh4 out;
   if (bvh.nodes.empty()) return out;
   out.nodes.reserve(bvh.nodes.size() / 3 + 1);
-  Collapser c{bvh, positions, triangles, prim_triangle, out, {}, 0};
+  Collapser c{bvh, positions, triangles, prim_triangle, out, {}, 0, {}, 0};
   c.leaves.reserve(bvh.nodes.size() / 2 + 1);
-  c.collapse(0);
+  c.shallow.resize(bvh.nodes.size());
+  compute_shallow(bvh, 0, bvh.nodes.size(), c.shallow.data());
+  // The root's wide node has shallow[0].with[0] - 1 levels at the fewest.
+  c.depth_limit = int(c.shallow[0].with[0]) - 1 + kDepthSlack;
+  c.collapse(0, 0);
   // The blocks' places are fixed by the serial walk above, so packing them in parallel gives
   // the same arrays for any thread count.
   out.blocks.resize(c.block_count);
