@@ -591,9 +591,12 @@ TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOne
   // The leaves' blocks are packed in parallel into places the serial walk fixed: the arrays
   // must not depend on the thread count, and each triangle must sit in the blocks once (lanes
   // past a leaf's count repeat its block's first triangle, so count distinct ids per block).
-  const Mesh mesh = test::random_soup(30'000, 23);
+  // (40,000 triangles: a binary tree of more than 16k nodes, whose levels for the depth limit are
+  // computed in parallel.)
+  const Mesh mesh = test::random_soup(40'000, 23);
   const bvh::Primitives p = bvh::gather_primitives(mesh);
   const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
+  ASSERT_GT(b.nodes.size(), std::size_t(1) << 14);
   bvh::WideBvh4 one, many;
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
@@ -746,11 +749,10 @@ TEST(CollapseToWide, NoDeeperThanTwoLevelsBelowTheShallowestCollapseOnANestedCha
     const int greedy = greedy_collapse(t.bvh, 0).first;
     const bvh::WideBvh4 w = bvh::collapse_to_wide(t.bvh, t.mesh.positions, t.mesh.triangles, t.prim_triangle);
     const BvhStats s = bvh::wide_stats(w.nodes, w.blocks.size(), t.prim_triangle.size());
-    EXPECT_GE(int(s.max_leaf_depth), fewest);
-    EXPECT_LE(int(s.max_leaf_depth), fewest + 2);
-    if (levels >= 12) {
-      EXPECT_GT(greedy, fewest + 2);  // by area alone it would go deeper: the limit acted
-    }
+    // By area alone it would go deeper than the limit, and it goes as deep as the limit lets it:
+    // exactly two levels below the fewest (which pins the slack and the limit's boundary).
+    EXPECT_GT(greedy, fewest + 2);
+    EXPECT_EQ(int(s.max_leaf_depth), fewest + 2);
     // Every triangle in one leaf slot, once.
     std::vector<int> seen(t.mesh.triangles.size(), 0);
     for (const bvh::Tri4& block : w.blocks) ++seen[block.id[0]];
