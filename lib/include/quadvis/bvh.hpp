@@ -14,9 +14,9 @@
 namespace quadvis {
 
 /// Which traversal kernels run. `scalar` is the reference (plain loops over 4 lanes; its
-/// occluded_from_origin runs the packet loop over plain 8-lane arrays); `sse41` the SSE4.1
+/// occluded_from_origin runs the packet loop over plain 16-lane arrays); `sse41` the SSE4.1
 /// kernels; `avx2` (only where the CPU has AVX2) kernels over 8-wide nodes made from the quad-BVH,
-/// eight child boxes in one AVX test, for single rays and for 8-ray packets in
+/// eight child boxes in one AVX test, for single rays and for 16-ray packets in
 /// occluded_from_origin (the quad-BVH's Tri4 blocks and triangle test in SSE lanes). The default is the best this CPU runs,
 /// overridden by the environment variable QUADVIS_ISA=scalar|sse41|avx2 so tests and users can
 /// force a path.
@@ -123,7 +123,7 @@ public:
   using Tracer::occluded;
   void occluded(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
   /// occluded()'s answers; with `avx2` (and the `scalar` reference), runs of rays sharing an
-  /// origin and skip rule are traced as packets of 8.
+  /// origin and skip rule are traced as packets of 16.
   void occluded_from_origin(std::span<const Ray> rays, std::span<std::uint8_t> out) const override;
   void intersect(std::span<const Ray> rays, std::span<Hit> out) const override;
   /// Diagnostics, untimed: occluded() and intersect() through a counting copy of the single-ray

@@ -1,7 +1,7 @@
 // The AVX2 kernels, compiled with -mavx2 (lib/CMakeLists.txt) and run only where the CPU has
 // AVX2 (available_isas): single rays walk the 8-wide nodes (QbvhView::nodes8, widen_to_8.hpp),
 // eight child boxes in one __m256 slab test, and the quad-BVH's Tri4 blocks in __m128 lanes;
-// occluded_from_origin traces 8-ray packets in __m256 lanes over the 8-wide nodes
+// occluded_from_origin traces 16-ray packets in pairs of __m256 lanes over the 8-wide nodes
 // (traverse_packet.hpp); kCountingAvx2 is the single-ray loop again, with counters. Everything
 // instantiated here is over the Avx2 tag, so no AVX-encoded copy of a template shared with the
 // SSE path exists (the linker keeps one copy of each).

@@ -1,5 +1,5 @@
 // The reference kernels: the traversal loops over plain 4-lane arrays (simd::Scalar), and the
-// packet loop over plain 8-lane arrays, so the packet logic is tested on every CPU.
+// packet loop over plain 16-lane arrays, so the packet logic is tested on every CPU.
 #include "bvh/traverse.hpp"
 #include "bvh/traverse_packet.hpp"
 

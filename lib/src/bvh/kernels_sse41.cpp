@@ -1,6 +1,6 @@
 // The SSE4.1 kernels: the traversal loops over __m128 lanes (simd::Sse41). The baseline
 // build flags (x86-64-v2) already include SSE4.1, so this file needs no flags of its own.
-// occluded_from_origin is the single-ray loop: 8-ray packets need 8-wide lanes (kernels_avx2.cpp).
+// occluded_from_origin is the single-ray loop: the 16-ray packets are AVX2 only (kernels_avx2.cpp).
 #include "bvh/traverse.hpp"
 #include "simd/vfloat4_sse41.hpp"
 

@@ -1,9 +1,9 @@
 #pragma once
-// Any-hit traversal of ray packets: up to eight rays that share their origin (bit for bit) and
+// Any-hit traversal of ray packets: up to sixteen rays that share their origin (bit for bit) and
 // their skip rule — one vertex's AO rays, one observer's sight lines — walk the quad-BVH
-// together, lane k of a VFloat8 being ray k. Written over two tags: Isa for the 4-wide pieces
+// together, lane k of a VFloat16 being ray k. Written over two tags: Isa for the 4-wide pieces
 // (the node's plane differences, the single-ray triangle test of traverse.hpp) and PIsa for the
-// 8-ray lanes, and over a node width (traverse.hpp's Wide4 or Wide8); kernels_scalar.cpp
+// 16-ray lanes (AVX2: two __m256), and over a node width (traverse.hpp's Wide4 or Wide8); kernels_scalar.cpp
 // instantiates it with the Scalar reference on the 4-wide nodes, kernels_avx2.cpp with AVX2 on the
 // 8-wide ones.
 //
@@ -34,25 +34,26 @@ template <class RayT>
 }
 
 /// A subtree reached by at most this many rays of a packet is traced ray by ray (trace_from):
-/// deep in the tree a packet's rays part, and eight lanes for one or two rays cost more than
-/// the single-ray loop. Callgrind on armadillo's AO rays (with the octant order below): 1 → 2
-/// saves 2% of the instructions, 3 another 1% (not visible in timings); added to the octant
-/// order at 1, it took the packets from 1.17x to about 1.35x the single-ray speed.
+/// deep in the tree a packet's rays part, and sixteen lanes for one or two rays cost more than
+/// the single-ray loop. Callgrind on armadillo's AO rays (8-ray packets, with the octant order
+/// below): 1 → 2 saves 2% of the instructions, 3 another 1% (not visible in timings); added to
+/// the octant order at 1, it took the packets from 1.17x to about 1.35x the single-ray speed.
+/// With 16-ray packets, on the dining room's: 1 costs 2.6% more than 2, 3 and 4 are within 0.4%.
 inline constexpr int kAloneRays = 2;
 
-/// Traces rays[lane_ray[k]] for k < m (1 <= m <= 8; all sharing origin and skip rule) and
+/// Traces rays[lane_ray[k]] for k < m (1 <= m <= 16; all sharing origin and skip rule) and
 /// writes their 0/1 answers to out[lane_ray[k]]. Wide: the nodes walked (traverse.hpp), their
 /// children tested one at a time against the packet's lanes.
 template <class Isa, class PIsa, class Wide = Wide4<Isa>>
 inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uint32_t* lane_ray, unsigned m,
                             std::uint8_t* out) {
   using VF = simd::VFloat4<Isa>;
-  using PF = simd::VFloat8<PIsa>;
+  using PF = simd::VFloat16<PIsa>;
   using TR = TraversalRay<Isa>;
   using Node = typename Wide::Node;
   constexpr unsigned W = PF::width;
   constexpr int kChildren = Wide::width;
-  static_assert(W <= 8, "ray masks are 8 bits in the stack entries");
+  static_assert(W <= 16, "ray masks are the low W bits of an unsigned");
 
   // Per ray: the single-ray constants (watertight setup, skip rule) for the leaves, and the
   // slab test's 1/dir, tnear and tfar as packet lanes. Idle lanes (k >= m) get harmless finite
@@ -185,7 +186,7 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
       if (done == active) return;
     }
     // Pop the next entry that still has a ray not found occluded. A ray alone in its subtree
-    // finishes it with the single-ray loop: a packet of one would pay eight lanes for one.
+    // finishes it with the single-ray loop: a packet of one would pay sixteen lanes for one.
     for (;;) {
       if (top == 0) return;
       const Entry e = stack[--top];
@@ -212,15 +213,17 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
 
 /// Tracer::occluded_from_origin: runs of consecutive rays sharing origin and skip rule, taken
 /// in chunks of at most 64, each chunk's rays ordered by direction octant (a stable counting
-/// sort on the three sign bits) and cut into packets of eight, the last partial: rays of one
+/// sort on the three sign bits) and cut into packets of sixteen, the last partial: rays of one
 /// octant take the same side of every box, so they stay together longer down the tree (timed on
-/// armadillo's AO rays, whose consecutive samples spread around the normal: packets in sample
-/// order ran at 1.0x the single-ray speed, in octant order 1.17x; packets cut at octant borders
-/// instead of mixing two octants: 6% more instructions). A packet of one ray goes through the
-/// single-ray kernel.
+/// armadillo's AO rays, whose consecutive samples spread around the normal, with packets of
+/// eight: in sample order they ran at 1.0x the single-ray speed, in octant order 1.17x; packets
+/// cut at octant borders instead of mixing two octants: 6% more instructions). Sixteen rays a
+/// packet rather than eight: 1.04-1.16x the speed on seven meshes (scanned and interior; one
+/// core, best of five interleaved runs), the upper nodes' tests shared by twice the rays. A
+/// packet of one ray goes through the single-ray kernel.
 template <class Isa, class PIsa, class Wide = Wide4<Isa>>
 void occluded_from_origin_batch(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
-  constexpr std::size_t W = simd::VFloat8<PIsa>::width;
+  constexpr std::size_t W = simd::VFloat16<PIsa>::width;
   constexpr std::size_t kChunk = 64;
   std::uint32_t order[kChunk];
   std::uint8_t octant[kChunk];

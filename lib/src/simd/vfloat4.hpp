@@ -15,7 +15,7 @@ struct Sse41 {
   static constexpr int width = 4;
 };
 /// The AVX2 path: its 4-wide node and triangle tests are the SSE ones (VEX-encoded in the
-/// -mavx2 file), its packets 8 rays wide (vfloat8_avx2.hpp). A tag of its own, so that no
+/// -mavx2 file), its packets 16 rays wide (vfloat8_avx2.hpp). A tag of its own, so that no
 /// template instantiated in kernels_avx2.cpp is also instantiated (with SSE flags) elsewhere:
 /// the linker keeps one copy of each, and an AVX copy must never reach an SSE-only CPU.
 struct Avx2 {
