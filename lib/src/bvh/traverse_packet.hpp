@@ -218,7 +218,7 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
 /// armadillo's AO rays, whose consecutive samples spread around the normal, with packets of
 /// eight: in sample order they ran at 1.0x the single-ray speed, in octant order 1.17x; packets
 /// cut at octant borders instead of mixing two octants: 6% more instructions). Sixteen rays a
-/// packet rather than eight: 1.04-1.16x the speed on seven meshes (scanned and interior; one
+/// packet rather than eight: 1.04-1.16x the speed on ten meshes (scanned and interior; one
 /// core, best of five interleaved runs), the upper nodes' tests shared by twice the rays. A
 /// packet of one ray goes through the single-ray kernel.
 template <class Isa, class PIsa, class Wide = Wide4<Isa>>
