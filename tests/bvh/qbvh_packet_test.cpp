@@ -189,6 +189,45 @@ TEST(QbvhPacket, SegmentsFromOneObserverWithPerRayTnearTfarMatchSingleRays) {
   }
 }
 
+// Every AO ray cut off exactly at its closest hit (tfar = the hit's t; the window is closed) must
+// still be occluded, by the single-ray kernel and in packets, on every ISA. On axis-aligned
+// scenes the hit lies on a leaf box's plane, so the slab test's rounded entry distance and the
+// hit's t tie: only the robust scale of the ray's own far bound (tfar · kRobustFarScale,
+// traverse.hpp) keeps that leaf from being culled — without it 1,170 of the single rays and
+// about 1,000 of the packets' miss on city_block.
+TEST(QbvhPacket, RaysEndingExactlyAtTheirClosestHitAreOccludedSingleAndInPackets) {
+  const std::vector<std::pair<std::string, Mesh>> scenes{{"city_block", scenes::city_block(3, 10.0f, 12)},
+                                                         {"open_box", scenes::open_box(6)},
+                                                         {"floor_with_wall", scenes::floor_with_wall(8)},
+                                                         {"torus", scenes::torus(2.0f, 0.7f, 24, 12)}};
+  for (const auto& [name, mesh] : scenes) {
+    const std::vector<Ray> rays = ao_rays(mesh, 64, false);
+    for (Isa isa : available_isas()) {
+      const auto bvh = Qbvh::build(mesh, {}, isa);
+      std::vector<Hit> hits(rays.size());
+      bvh->intersect(rays, hits);
+      std::vector<Ray> cut;
+      for (std::size_t i = 0; i < rays.size(); ++i)
+        if (hits[i].hit()) {
+          Ray r = rays[i];
+          r.tfar = hits[i].t;
+          cut.push_back(r);
+        }
+      ASSERT_GT(cut.size(), 1000u) << name;
+      std::vector<std::uint8_t> single(cut.size(), 0), packet(cut.size(), 0);
+      bvh->occluded(cut, single);
+      bvh->occluded_from_origin(cut, packet);
+      std::size_t single_missed = 0, packet_missed = 0;
+      for (std::size_t i = 0; i < cut.size(); ++i) {
+        single_missed += single[i] == 0;
+        packet_missed += packet[i] == 0;
+      }
+      EXPECT_EQ(single_missed, 0u) << name << ", " << bvh->name() << ": of " << cut.size() << " rays";
+      EXPECT_EQ(packet_missed, 0u) << name << ", " << bvh->name() << ": of " << cut.size() << " rays";
+    }
+  }
+}
+
 // Axis-aligned geometry (every box plane of the tree is a coordinate of the mesh) seen from its
 // own vertices, so origins lie exactly on box planes; directions with components exactly 0 and
 // -0 make the slab distances ±inf and NaN (0 · inf), the case box_test's operand order covers.
