@@ -228,6 +228,45 @@ TEST(QbvhPacket, RaysEndingExactlyAtTheirClosestHitAreOccludedSingleAndInPackets
   }
 }
 
+// A closed torus seen from inside its tube: every ray from its centre line leaves the closed
+// surface, so every one is occluded — one aimed exactly at each vertex and edge midpoint from the
+// centre-line point at its angle (a ring's vertices share that point, so they are traced as
+// packets), and 50,000 in random directions from one point. Where a ray crosses the surface at a
+// vertex or an edge it can leave a leaf's box at that very point: the robust scale of the far
+// planes (BoxRay's and the packet's fx, fy, fz; traverse.hpp) keeps the slab test from culling
+// the box there (dropped in the packets alone, 4 rays slip through on the scalar path, 6 on avx2).
+TEST(QbvhPacket, EveryRayFromInsideAClosedTorusIsOccludedInPackets) {
+  const float R = 1.0f;
+  const Mesh mesh = scenes::torus(R, 0.3f, 96, 48);
+  ASSERT_TRUE(mesh.diagnostics.closed());
+  std::vector<Ray> rays;
+  const auto aim = [&](Vec3f target) {
+    const float u = std::atan2(target.y, target.x);
+    Ray r;
+    r.origin = {R * std::cos(u), R * std::sin(u), 0.0f};
+    r.dir = target - r.origin;
+    rays.push_back(r);
+  };
+  for (const Vec3f& p : mesh.positions) aim(p);
+  for (const Triangle& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) aim((mesh.positions[t[k]] + mesh.positions[t[(k + 1) % 3]]) * 0.5f);
+  const auto random = test::rays_from_point({R, 0.0f, 0.0f}, 50'000, 4);
+  rays.insert(rays.end(), random.begin(), random.end());
+  for (Isa isa : available_isas()) {
+    const auto bvh = Qbvh::build(mesh, {}, isa);
+    std::vector<std::uint8_t> single(rays.size(), 0), packet(rays.size(), 0);
+    bvh->occluded(rays, single);
+    bvh->occluded_from_origin(rays, packet);
+    std::size_t single_missed = 0, packet_missed = 0;
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      single_missed += single[i] == 0;
+      packet_missed += packet[i] == 0;
+    }
+    EXPECT_EQ(single_missed, 0u) << bvh->name() << ": of " << rays.size() << " rays";
+    EXPECT_EQ(packet_missed, 0u) << bvh->name() << ": of " << rays.size() << " rays";
+  }
+}
+
 // Axis-aligned geometry (every box plane of the tree is a coordinate of the mesh) seen from its
 // own vertices, so origins lie exactly on box planes; directions with components exactly 0 and
 // -0 make the slab distances ±inf and NaN (0 · inf), the case box_test's operand order covers.
