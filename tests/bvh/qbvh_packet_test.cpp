@@ -57,6 +57,20 @@ Counts expect_packets_match_single_rays(const Mesh& mesh, const std::vector<Ray>
   return counts;
 }
 
+// occluded() and occluded_from_origin() must both answer 1 for every ray.
+void expect_every_ray_occluded(const Qbvh& bvh, const std::vector<Ray>& rays, const std::string& what) {
+  std::vector<std::uint8_t> single(rays.size(), 0), packet(rays.size(), 0);
+  bvh.occluded(rays, single);
+  bvh.occluded_from_origin(rays, packet);
+  std::size_t single_missed = 0, packet_missed = 0;
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    single_missed += single[i] == 0;
+    packet_missed += packet[i] == 0;
+  }
+  EXPECT_EQ(single_missed, 0u) << what << ", " << bvh.name() << ": of " << rays.size() << " rays";
+  EXPECT_EQ(packet_missed, 0u) << what << ", " << bvh.name() << ": of " << rays.size() << " rays";
+}
+
 void expect_both_answers(const Counts& c, const std::string& what) {
   EXPECT_GT(c.occluded, 0u) << what << ": no ray occluded, the test would prove little";
   EXPECT_LT(c.occluded, c.rays) << what << ": every ray occluded, the test would prove little";
@@ -214,16 +228,7 @@ TEST(QbvhPacket, RaysEndingExactlyAtTheirClosestHitAreOccludedSingleAndInPackets
           cut.push_back(r);
         }
       ASSERT_GT(cut.size(), 1000u) << name;
-      std::vector<std::uint8_t> single(cut.size(), 0), packet(cut.size(), 0);
-      bvh->occluded(cut, single);
-      bvh->occluded_from_origin(cut, packet);
-      std::size_t single_missed = 0, packet_missed = 0;
-      for (std::size_t i = 0; i < cut.size(); ++i) {
-        single_missed += single[i] == 0;
-        packet_missed += packet[i] == 0;
-      }
-      EXPECT_EQ(single_missed, 0u) << name << ", " << bvh->name() << ": of " << cut.size() << " rays";
-      EXPECT_EQ(packet_missed, 0u) << name << ", " << bvh->name() << ": of " << cut.size() << " rays";
+      expect_every_ray_occluded(*bvh, cut, name);
     }
   }
 }
@@ -253,17 +258,7 @@ TEST(QbvhPacket, EveryRayFromInsideAClosedTorusIsOccludedInPackets) {
   const auto random = test::rays_from_point({R, 0.0f, 0.0f}, 50'000, 4);
   rays.insert(rays.end(), random.begin(), random.end());
   for (Isa isa : available_isas()) {
-    const auto bvh = Qbvh::build(mesh, {}, isa);
-    std::vector<std::uint8_t> single(rays.size(), 0), packet(rays.size(), 0);
-    bvh->occluded(rays, single);
-    bvh->occluded_from_origin(rays, packet);
-    std::size_t single_missed = 0, packet_missed = 0;
-    for (std::size_t i = 0; i < rays.size(); ++i) {
-      single_missed += single[i] == 0;
-      packet_missed += packet[i] == 0;
-    }
-    EXPECT_EQ(single_missed, 0u) << bvh->name() << ": of " << rays.size() << " rays";
-    EXPECT_EQ(packet_missed, 0u) << bvh->name() << ": of " << rays.size() << " rays";
+    expect_every_ray_occluded(*Qbvh::build(mesh, {}, isa), rays, "torus");
   }
 }
 
