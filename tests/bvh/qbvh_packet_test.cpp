@@ -266,6 +266,68 @@ TEST(QbvhPacket, EveryRayFromInsideAClosedTorusIsOccludedInPackets) {
 // own vertices, so origins lie exactly on box planes; directions with components exactly 0 and
 // -0 make the slab distances ±inf and NaN (0 · inf), the case box_test's operand order covers.
 // Directions to neighbouring vertices run along edges; to the vertex beyond, through a vertex.
+// The packets' leaf screen (traverse_packet.hpp, kScreenBound) decides a ray against a triangle
+// without the watertight test when the ray is clearly outside an edge, or clearly inside all
+// three with t clearly positive; everything in its error band goes to the watertight test. Rays
+// aimed at and just beside the edges and vertices of a soup's triangles, from origins 20 to
+// 30,000 sizes away (the band grows with the distance), and rays from origins on and just off
+// the triangles' planes (t near 0), must get the single-ray answers. With the edge band
+// narrowed to one unit roundoff of its scale (the kernel's is 256; the rounding seen here stays
+// below 4) or the band of t to 0, this test finds rays that differ.
+TEST(QbvhPacket, PacketsScreenNearEdgesVerticesAndPlanesAsSingleRaysDo) {
+  const Mesh mesh = test::random_soup(200, 5, 10.0f);
+  const Vec3f centre{5.0f, 5.0f, 5.0f};
+  std::uint64_t state = 23;
+  std::vector<Ray> rays;
+  const auto add = [&rays](Vec3f origin, Vec3f target, float tfar) {
+    Ray r;
+    r.origin = origin;
+    r.dir = normalize(target - origin);
+    r.tfar = tfar;
+    rays.push_back(r);
+  };
+  const float inf = std::numeric_limits<float>::infinity();
+  for (const float distance : {20.0f, 1000.0f, 30000.0f})
+    for (int o = 0; o < 4; ++o) {
+      const Vec3f origin = centre + test::random_direction(state) * distance;
+      for (const Triangle& t : mesh.triangles) {
+        const Vec3f v[3] = {mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]]};
+        const Vec3f n = cross(v[1] - v[0], v[2] - v[0]);
+        for (int e = 0; e < 3; ++e) {
+          const Vec3f p = v[e], q = v[(e + 1) % 3], mid = (p + q) * 0.5f;
+          const Vec3f inward = normalize(cross(n, q - p)) * length(q - p);  // in the plane, into the triangle
+          add(origin, p, inf);
+          add(origin, mid, inf);
+          for (const float off : {1e-2f, 1e-4f, 1e-5f, 1e-6f, 1e-7f})
+            for (const float side : {1.0f, -1.0f}) {
+              add(origin, mid + inward * (side * off), inf);
+              add(origin, p + (inward - (q - p)) * (side * off), (o & 1) ? inf : distance * 2.0f);
+            }
+        }
+      }
+    }
+  const Counts far = expect_packets_match_single_rays(mesh, rays, "aimed at edges and vertices");
+  expect_both_answers(far, "aimed at edges and vertices");
+
+  rays.clear();
+  for (std::size_t i = 0; i < mesh.triangles.size(); i += 4) {
+    const Triangle& t = mesh.triangles[i];
+    const Vec3f a = mesh.positions[t[0]], b = mesh.positions[t[1]], c = mesh.positions[t[2]];
+    const Vec3f normal = normalize(cross(b - a, c - a));
+    for (const float h : {0.0f, 1e-7f, -1e-7f, 1e-6f, -1e-6f, 1e-4f}) {
+      const Vec3f origin = a * 0.3f + b * 0.3f + c * 0.4f + normal * h;
+      for (int k = 0; k < 48; ++k) {
+        Ray r;
+        r.origin = origin;
+        r.dir = test::random_direction(state);
+        rays.push_back(r);
+      }
+    }
+  }
+  const Counts near = expect_packets_match_single_rays(mesh, rays, "from the triangles' planes");
+  expect_both_answers(near, "from the triangles' planes");
+}
+
 TEST(QbvhPacket, ZeroAndMinusZeroDirectionsFromOriginsOnBoxPlanesMatchSingleRays) {
   const Mesh mesh = scenes::city_block(2, 8.0f, 8);
   std::vector<Ray> rays;

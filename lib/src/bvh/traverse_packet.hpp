@@ -7,19 +7,24 @@
 // instantiates it with the Scalar reference on the 4-wide nodes, kernels_avx2.cpp with AVX2 on the
 // 8-wide ones.
 //
-// Every decision is the single-ray kernel's, lane by lane: the slab test performs box_test's
-// float operations in box_test's order, only with the plane minus the origin computed once per
-// node for the packet (the same subtraction the single ray does), and the leaves run
-// triangle_test_relative on each active ray with the block's vertices minus the origin computed
-// once per block. So each ray's answer is occluded()'s, bit for bit; only the visiting order
-// differs, which does not change an any-hit answer.
+// Every answer is the single-ray kernel's: the slab test performs box_test's float operations in
+// box_test's order, lane by lane, only with the plane minus the origin computed once per node
+// for the packet (the same subtraction the single ray does). In the leaves, the block's
+// vertices minus the origin are computed once per block, and a screen on them (kScreenBound)
+// settles each ray that is clearly outside an edge of every triangle, or clearly hits one;
+// the rest run triangle_test_relative, the single ray's watertight test. So each ray's answer is
+// occluded()'s, bit for bit; only the visiting order differs, which does not change an any-hit
+// answer.
 
 #include "bvh/traverse.hpp"
 #include "simd/vfloat8.hpp"
 
+#include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <new>
 
 namespace quadvis::bvh {
@@ -41,6 +46,31 @@ template <class RayT>
 /// With 16-ray packets, on the dining room's: 1 costs 2.6% more than 2, 3 and 4 are within 0.4%.
 inline constexpr int kAloneRays = 2;
 
+/// The packets' leaf screen. The rays share their origin o, so with the block's vertices
+/// relative to it (A = a - o, B = b - o, C = c - o: the watertight test's own first roundings)
+/// the edge normals C x B, A x C, B x A are the packet's, and a ray's three edge values are dot
+/// products with its direction d: U = det(C, B, d), V = det(A, C, d), W = det(B, A, d) — the
+/// watertight test's sheared 2-D edge functions times +-d[kz], one sign for all three. The
+/// line o + t d meets the triangle's plane at t = T / (U + V + W), T = det(A, C, B).
+/// - A ray with one edge value clearly positive and another clearly negative misses the
+///   triangle, and the watertight test (triangle_test_relative) finds so too.
+/// - A ray with all three clearly of one sign and T clearly of that sign hits it at t > 0; with
+///   tnear <= 0 and tfar infinite (AO rays) the watertight test counts that hit too.
+/// "Clearly": beyond kScreenBound * |B|max |C|max |d|max for U (V, W alike; |d|max the
+/// packet's largest), beyond kScreenVolumeBound * |A|max |B|max |C|max for T. The float error of
+/// these products is below 30 unit roundoffs of those scales, the watertight test's own (its
+/// shear constants, sheared coordinates and products) below 32 for the edges and 144 for T;
+/// the bounds are 256 and 512. A ray neither clearly out nor clearly in takes the watertight
+/// test itself, so every answer is still occluded()'s, bit for bit. The error bounds hold while
+/// nothing underflows or overflows: a vertex whose largest coordinate relative to o lies
+/// outside [kScreenVertexMin, kScreenVertexMax] (the origin's own vertex gives 0) sends its
+/// block to the watertight test, and so does a packet whose |d|max lies outside
+/// [kScreenDirMin, kScreenDirMax].
+inline constexpr float kScreenBound = 256.0f * kUnitRoundoff;
+inline constexpr float kScreenVolumeBound = 512.0f * kUnitRoundoff;
+inline constexpr float kScreenVertexMin = 0x1p-32f, kScreenVertexMax = 0x1p32f;
+inline constexpr float kScreenDirMin = 0x1p-20f, kScreenDirMax = 0x1p20f;
+
 /// Traces rays[lane_ray[k]] for k < m (1 <= m <= 16; all sharing origin and skip rule) and
 /// writes their 0/1 answers to out[lane_ray[k]]. Wide: the nodes walked (traverse.hpp), their
 /// children tested one at a time against the packet's lanes.
@@ -55,17 +85,18 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
   constexpr int kChildren = Wide::width;
   static_assert(W <= 16, "ray masks are the low W bits of an unsigned");
 
-  // Per ray: the single-ray constants (watertight setup, skip rule) for the leaves, and the
-  // slab test's 1/dir, tnear and tfar as packet lanes. Idle lanes (k >= m) get harmless finite
-  // values and are never in a mask.
+  // Per ray: the slab test's 1/dir, tnear and tfar as packet lanes, and the direction for the
+  // leaves' screen. The single-ray constants (watertight setup, skip rule) are made only for a
+  // ray that needs the watertight test or goes on alone (prepare). Idle lanes (k >= m) get
+  // harmless finite values and are never in a mask.
   alignas(TR) unsigned char storage[W * sizeof(TR)];
   TR* tr = reinterpret_cast<TR*>(storage);
   alignas(32) float ix[W], iy[W], iz[W], fx[W], fy[W], fz[W], tn[W], tf[W];
-  unsigned active = 0;
+  unsigned active = 0, prepared = 0, hit_screened = 0;
+  float dir_max = 0.0f;  // the packet's largest direction component (the screen's bound)
   for (unsigned k = 0; k < m; ++k) {
     const Ray& ray = rays[lane_ray[k]];
     out[lane_ray[k]] = 0;
-    TR* r = new (&tr[k]) TR(ray, bvh.mesh_positions, bvh.mesh_vertices);
     ix[k] = 1.0f / ray.dir.x;  // BoxRay's reciprocals, the same division
     iy[k] = 1.0f / ray.dir.y;
     iz[k] = 1.0f / ray.dir.z;
@@ -74,11 +105,24 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
     fz[k] = iz[k] * kRobustFarScale;
     tn[k] = ray.tnear;
     tf[k] = ray.tfar * kRobustFarScale;
-    if (r->w.valid) active |= 1u << k;  // an invalid ray answers 0, as trace() does
+    if (!geometry::traceable(ray)) continue;  // an invalid ray answers 0, as trace() does
+    active |= 1u << k;
+    dir_max = std::max(dir_max, std::max(std::fabs(ray.dir.x), std::max(std::fabs(ray.dir.y), std::fabs(ray.dir.z))));
+    if (ray.tnear <= 0.0f && ray.tfar == std::numeric_limits<float>::infinity()) hit_screened |= 1u << k;
   }
   for (unsigned k = m; k < W; ++k) ix[k] = iy[k] = iz[k] = fx[k] = fy[k] = fz[k] = tn[k] = tf[k] = 1.0f;
   const Node* const nodes = Wide::nodes(bvh);
   if (!active || !nodes) return;
+  const auto prepare = [&](int k) -> const TR& {
+    if (!((prepared >> k) & 1u)) {
+      new (&tr[k]) TR(rays[lane_ray[k]], bvh.mesh_positions, bvh.mesh_vertices);
+      prepared |= 1u << k;
+    }
+    return tr[k];
+  };
+  // The skip rule is the packet's; its lanes are worked out on the first ray's constants.
+  const TR& skip_rule = prepare(std::countr_zero(active));
+  const bool screened = dir_max >= kScreenDirMin && dir_max <= kScreenDirMax;
 
   const Vec3f o = rays[lane_ray[0]].origin;
   const VF o_x = VF::broadcast(o.x), o_y = VF::broadcast(o.y), o_z = VF::broadcast(o.z);
@@ -144,39 +188,68 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
       const Tri4* block = bvh.blocks + (cur & ~kLeafBit);
       for (unsigned b = 0; b < cur_blocks && cur_mask; ++b) {
         const Tri4& tri = block[b];
-        // The block's vertices minus the origin, laid out as Tri4's a, b, c (so each ray picks
-        // its permuted axes by the byte offsets it uses on a Tri4): triangle_test's row - o.
-        alignas(16) float rel[3][3][4];
-        (VF::load(tri.a[0]) - o_x).store(rel[0][0]);
-        (VF::load(tri.a[1]) - o_y).store(rel[0][1]);
-        (VF::load(tri.a[2]) - o_z).store(rel[0][2]);
-        (VF::load(tri.b[0]) - o_x).store(rel[1][0]);
-        (VF::load(tri.b[1]) - o_y).store(rel[1][1]);
-        (VF::load(tri.b[2]) - o_z).store(rel[1][2]);
-        (VF::load(tri.c[0]) - o_x).store(rel[2][0]);
-        (VF::load(tri.c[1]) - o_y).store(rel[2][1]);
-        (VF::load(tri.c[2]) - o_z).store(rel[2][2]);
+        // The lanes to test: not skipped by the packet's skip rule, and not padding (a padding
+        // lane repeats lane 0's triangle).
+        const unsigned skipped = skip_rule.has_skip ? skipped_lanes(skip_rule, tri) : 0u;
+        unsigned lanes = 0xFu & ~skipped;
+        for (int i = 1; i < 4; ++i)
+          if (tri.id[i] == tri.id[0]) lanes &= ~(1u << i);
+        if (!lanes) continue;
+        // The block's vertices minus the origin: triangle_test's A = a - o, B = b - o, C = c - o.
+        const VF Ax = VF::load(tri.a[0]) - o_x, Ay = VF::load(tri.a[1]) - o_y, Az = VF::load(tri.a[2]) - o_z;
+        const VF Bx = VF::load(tri.b[0]) - o_x, By = VF::load(tri.b[1]) - o_y, Bz = VF::load(tri.b[2]) - o_z;
+        const VF Cx = VF::load(tri.c[0]) - o_x, Cy = VF::load(tri.c[1]) - o_y, Cz = VF::load(tri.c[2]) - o_z;
+        // The screen (kScreenBound): per lane the edge normals and their bounds, the signed
+        // volume T = A . (C x B) and its bound, and which sign of T makes t positive.
+        const VF zero = VF::broadcast(0.0f);
+        const auto norm = [zero](VF x, VF y, VF z) {
+          return vmax(vmax(x, zero - x), vmax(vmax(y, zero - y), vmax(z, zero - z)));
+        };
+        const VF MA = norm(Ax, Ay, Az), MB = norm(Bx, By, Bz), MC = norm(Cx, Cy, Cz);
+        const bool screen = screened && !(lanes & ~(cmp_ge(vmin(MA, vmin(MB, MC)), VF::broadcast(kScreenVertexMin)) &
+                                                     cmp_le(vmax(MA, vmax(MB, MC)), VF::broadcast(kScreenVertexMax))));
+        const VF NUx = Cy * Bz - Cz * By, NUy = Cz * Bx - Cx * Bz, NUz = Cx * By - Cy * Bx;
+        const VF NVx = Ay * Cz - Az * Cy, NVy = Az * Cx - Ax * Cz, NVz = Ax * Cy - Ay * Cx;
+        const VF NWx = By * Az - Bz * Ay, NWy = Bz * Ax - Bx * Az, NWz = Bx * Ay - By * Ax;
+        const VF edge_scale = VF::broadcast(kScreenBound * dir_max);
+        const VF bU = MB * MC * edge_scale, bV = MC * MA * edge_scale, bW = MA * MB * edge_scale;
+        const VF T = Ax * NUx + Ay * NUy + Az * NUz;
+        const VF bT = MA * MB * MC * VF::broadcast(kScreenVolumeBound);
+        const unsigned t_pos_if_pos = cmp_lt(bT, T) & lanes, t_pos_if_neg = cmp_lt(T, zero - bT) & lanes;
+        alignas(16) float rel[3][3][4];  // for the watertight test, laid out as Tri4's a, b, c
+        Ax.store(rel[0][0]), Ay.store(rel[0][1]), Az.store(rel[0][2]);
+        Bx.store(rel[1][0]), By.store(rel[1][1]), Bz.store(rel[1][2]);
+        Cx.store(rel[2][0]), Cy.store(rel[2][1]), Cz.store(rel[2][2]);
         const char* base = reinterpret_cast<const char*>(rel);
         const auto row = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
-        // The skip rule is the packet's: its lanes are worked out once per block, when a ray
-        // first needs them.
-        unsigned skipped = 0;
-        bool skipped_known = false;
-        for (unsigned lanes = cur_mask; lanes; lanes &= lanes - 1) {
-          const int k = std::countr_zero(lanes);
-          const TR& r = tr[k];
-          const auto skip = [&] {
-            if (!skipped_known) {
-              skipped = skipped_lanes(r, tri);
-              skipped_known = true;
+        for (unsigned rays_left = cur_mask; rays_left; rays_left &= rays_left - 1) {
+          const int k = std::countr_zero(rays_left);
+          if (screen) {
+            const Vec3f d = rays[lane_ray[k]].dir;
+            const VF dx = VF::broadcast(d.x), dy = VF::broadcast(d.y), dz = VF::broadcast(d.z);
+            const VF U = NUx * dx + NUy * dy + NUz * dz;
+            const VF V = NVx * dx + NVy * dy + NVz * dz;
+            const VF Wd = NWx * dx + NWy * dy + NWz * dz;
+            // Each edge value lies in [value - bound, value + bound].
+            const VF Ulo = U - bU, Vlo = V - bV, Wlo = Wd - bW, Uhi = U + bU, Vhi = V + bV, Whi = Wd + bW;
+            const unsigned all_pos = cmp_gt(vmin(Ulo, vmin(Vlo, Wlo)), zero);
+            const unsigned all_neg = cmp_lt(vmax(Uhi, vmax(Vhi, Whi)), zero);
+            if ((((all_pos & t_pos_if_pos) | (all_neg & t_pos_if_neg)) != 0) && ((hit_screened >> k) & 1u)) {
+              done |= 1u << k;  // inside every edge, t > 0 >= tnear, tfar infinite: a hit
+              cur_mask &= ~(1u << k);
+              out[lane_ray[k]] = 1;
+              continue;
             }
-            return skipped;
-          };
+            const unsigned some_pos = cmp_gt(vmax(Ulo, vmax(Vlo, Wlo)), zero);
+            const unsigned some_neg = cmp_lt(vmin(Uhi, vmin(Vhi, Whi)), zero);
+            if (!(lanes & ~(some_pos & some_neg))) continue;  // outside some edge of every triangle
+          }
+          const TR& r = prepare(k);
           float unused[4];
           if (triangle_test_relative<Isa, true>(r, row(r.off_kx), row(r.off_ky), row(r.off_kz), row(r.off_kx + 48),
                                                 row(r.off_ky + 48), row(r.off_kz + 48), row(r.off_kx + 96),
-                                                row(r.off_ky + 96), row(r.off_kz + 96), skip, r.w.tfar, unused, unused,
-                                                unused)) {
+                                                row(r.off_ky + 96), row(r.off_kz + 96), [skipped] { return skipped; },
+                                                r.w.tfar, unused, unused, unused)) {
             done |= 1u << k;
             cur_mask &= ~(1u << k);
             out[lane_ray[k]] = 1;
@@ -196,7 +269,8 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
         for (unsigned lanes = cur_mask; lanes; lanes &= lanes - 1) {
           const int k = std::countr_zero(lanes);
           const BoxRay<typename Wide::VF, Node> br(rays[lane_ray[k]]);
-          if (trace_from<Isa, true, NoCounters, Wide>(bvh, tr[k], br, tr[k].w.tfar, nullptr, e.ref, e.blocks)) {
+          const TR& r = prepare(k);
+          if (trace_from<Isa, true, NoCounters, Wide>(bvh, r, br, r.w.tfar, nullptr, e.ref, e.blocks)) {
             done |= 1u << k;
             out[lane_ray[k]] = 1;
           }

@@ -27,6 +27,14 @@ struct WatertightRay {
 // The functions the kernels call are always inlined: kernels_avx2.cpp is compiled with -mavx2,
 // and an out-of-line copy it emitted could be the one the linker keeps for every path
 // (tests/bvh/avx2_symbols.sh checks the object).
+/// Whether the watertight test traces `ray` (WatertightRay::valid): a finite nonzero direction,
+/// a finite origin, tnear and tfar not NaN and tnear <= tfar.
+[[gnu::always_inline]] inline bool traceable(const Ray& ray) {
+  const Vec3f d = ray.dir;
+  return is_finite(d) && (d.x != 0.0f || d.y != 0.0f || d.z != 0.0f) && is_finite(ray.origin) &&
+         !std::isnan(ray.tnear) && !std::isnan(ray.tfar) && ray.tnear <= ray.tfar;
+}
+
 [[gnu::always_inline]] inline WatertightRay prepare_watertight(const Ray& ray) {
   WatertightRay w;
   const Vec3f d = ray.dir;
@@ -37,9 +45,7 @@ struct WatertightRay {
   // Keep the winding of the sheared triangle independent of the direction's sign.
   if (d[w.kz] < 0.0f) std::swap(w.kx, w.ky);
   const float dz = d[w.kz];
-  w.valid = dz != 0.0f && std::isfinite(dz) && std::isfinite(d.x) && std::isfinite(d.y) &&
-            std::isfinite(d.z) && is_finite(ray.origin) && !std::isnan(ray.tnear) &&
-            !std::isnan(ray.tfar) && ray.tnear <= ray.tfar;
+  w.valid = traceable(ray);  // with a finite direction, dz (its largest component) is 0 only if all are
   w.sx = d[w.kx] / dz;
   w.sy = d[w.ky] / dz;
   w.sz = 1.0f / dz;
