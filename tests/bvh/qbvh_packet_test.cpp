@@ -271,18 +271,21 @@ TEST(QbvhPacket, EveryRayFromInsideAClosedTorusIsOccludedInPackets) {
 // three with t clearly positive; everything in its error band goes to the watertight test. Rays
 // aimed at and just beside the edges and vertices of a soup's triangles, from origins 20 to
 // 30,000 sizes away (the band grows with the distance), and rays from origins on and just off
-// the triangles' planes (t near 0), must get the single-ray answers. With the edge band
-// narrowed to one unit roundoff of its scale (the kernel's is 256; the rounding seen here stays
-// below 4) or the band of t to 0, this test finds rays that differ.
+// the triangles' planes (t near 0), and rays at the centroids whose [tnear, tfar] ends or starts
+// just before or after the hit, must get the single-ray answers. With the edge band narrowed to
+// one unit roundoff of its scale (the kernel's is 256; the rounding seen here stays below 4),
+// the band of T's sign to 0, or hits counted whatever tnear and tfar, this test finds rays that
+// differ.
 TEST(QbvhPacket, PacketsScreenNearEdgesVerticesAndPlanesAsSingleRaysDo) {
   const Mesh mesh = test::random_soup(200, 5, 10.0f);
   const Vec3f centre{5.0f, 5.0f, 5.0f};
   std::uint64_t state = 23;
   std::vector<Ray> rays;
-  const auto add = [&rays](Vec3f origin, Vec3f target, float tfar) {
+  const auto add = [&rays](Vec3f origin, Vec3f target, float tfar, float tnear = 0.0f) {
     Ray r;
     r.origin = origin;
     r.dir = normalize(target - origin);
+    r.tnear = tnear;
     r.tfar = tfar;
     rays.push_back(r);
   };
@@ -293,6 +296,13 @@ TEST(QbvhPacket, PacketsScreenNearEdgesVerticesAndPlanesAsSingleRaysDo) {
       for (const Triangle& t : mesh.triangles) {
         const Vec3f v[3] = {mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]]};
         const Vec3f n = cross(v[1] - v[0], v[2] - v[0]);
+        // At the centroid, with the window ending or starting just before or after the hit.
+        const Vec3f g = (v[0] + v[1] + v[2]) * (1.0f / 3.0f);
+        const float at = length(g - origin);
+        for (const float f : {0.0f, 1e-7f, -1e-7f, 1e-6f, -1e-6f, 1e-4f, -1e-4f}) {
+          add(origin, g, at * (1.0f + f));
+          add(origin, g, inf, at * (1.0f + f));
+        }
         for (int e = 0; e < 3; ++e) {
           const Vec3f p = v[e], q = v[(e + 1) % 3], mid = (p + q) * 0.5f;
           const Vec3f inward = normalize(cross(n, q - p)) * length(q - p);  // in the plane, into the triangle
