@@ -262,10 +262,6 @@ TEST(QbvhPacket, EveryRayFromInsideAClosedTorusIsOccludedInPackets) {
   }
 }
 
-// Axis-aligned geometry (every box plane of the tree is a coordinate of the mesh) seen from its
-// own vertices, so origins lie exactly on box planes; directions with components exactly 0 and
-// -0 make the slab distances ±inf and NaN (0 · inf), the case box_test's operand order covers.
-// Directions to neighbouring vertices run along edges; to the vertex beyond, through a vertex.
 // The packets' leaf screen (traverse_packet.hpp, kScreenBound) decides a ray against a triangle
 // without the watertight test when the ray is clearly outside an edge, or clearly inside all
 // three with t clearly positive; everything in its error band goes to the watertight test. Rays
@@ -338,6 +334,147 @@ TEST(QbvhPacket, PacketsScreenNearEdgesVerticesAndPlanesAsSingleRaysDo) {
   expect_both_answers(near, "from the triangles' planes");
 }
 
+// The screen's other inputs: a skip_triangle that the rays clearly hit (it must stay excluded);
+// directions of any length, mixed within a packet (the bounds scale with the packet's largest
+// component); and soups at 2^-90 to 2^60. Each fails with, in turn, the skipped lanes counted
+// as hits, the bound taken for unit directions, and the bound taken from the packet's smallest
+// component.
+TEST(QbvhPacket, ScreenedPacketsWithSkipTrianglesAnyDirectionLengthAndExtremeScalesMatchSingleRays) {
+  std::uint64_t state = 31;
+  const auto uniform = [&state] {  // in [0, 1)
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return float(state >> 40) * 0x1p-24f;
+  };
+  const auto scaled = [](const Mesh& m, float s) {
+    std::vector<Vec3f> p = m.positions;
+    for (Vec3f& x : p) x = x * s;
+    return test::make_mesh(std::move(p), m.triangles);
+  };
+  const Mesh soup = test::random_soup(60, 9, 20.0f);
+  // Rays from `origin` aimed at points of each triangle's plane: inside it, up to half its size
+  // beyond it, and within 10^-7..10^-5 of its size beside an edge (the screen's band); the
+  // direction scaled by 2^e with e uniform in [lo, hi) per ray; skip_triangle set to the
+  // aimed-at triangle on request.
+  const auto aimed = [&](const Mesh& mesh, Vec3f origin, float lo, float hi, bool skip_aimed) {
+    std::vector<Ray> rays;
+    for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) {
+      const Triangle& tri = mesh.triangles[t];
+      const Vec3f a = mesh.positions[tri[0]], b = mesh.positions[tri[1]], c = mesh.positions[tri[2]];
+      for (int k = 0; k < 16; ++k) {
+        float wa = 0.2f + 0.6f * uniform(), wb = (1.0f - wa) * uniform();
+        if (k % 4 == 1) wa = 2.0f * uniform() - 0.5f, wb = 2.0f * uniform() - 0.5f;
+        if (k % 4 >= 2) wb = 1.0f - wa + (k % 4 == 2 ? 1.0f : -1.0f) * std::pow(10.0f, -7.0f + 2.0f * uniform());
+        Ray r;
+        r.origin = origin;
+        r.dir = (a * wa + b * wb + c * (1.0f - wa - wb) - origin) * std::exp2(lo + (hi - lo) * uniform());
+        if (skip_aimed) r.skip_triangle = t;
+        rays.push_back(r);
+      }
+    }
+    return rays;
+  };
+  const Vec3f far{-30.0f, 7.0f, 3.0f};
+  Counts c = expect_packets_match_single_rays(soup, aimed(soup, far, 0.0f, 0.0f, true), "skip_triangle aimed at");
+  expect_both_answers(c, "skip_triangle aimed at");
+  for (const auto& [lo, hi] : {std::pair{-30.0f, 30.0f}, std::pair{-6.0f, -6.0f}, std::pair{12.0f, 12.0f},
+                               std::pair{-130.0f, -21.0f}}) {
+    const std::string what = "directions 2^" + std::to_string(int(lo)) + "..2^" + std::to_string(int(hi));
+    c = expect_packets_match_single_rays(soup, aimed(soup, far, lo, hi, false), what);
+    expect_both_answers(c, what);
+  }
+  for (const float s : {0x1p-90f, 0x1p-60f, 0x1p50f, 0x1p60f}) {
+    const Mesh mesh = scaled(soup, s);
+    const std::string what = "soup scaled by " + std::to_string(std::log2(s));
+    c = expect_packets_match_single_rays(mesh, aimed(mesh, far * s, 0.0f, 0.0f, false), what);
+    expect_both_answers(c, what);
+  }
+}
+
+// Random adversarial packets, many small rounds: a soup of slivers, needles and triangles sharing
+// vertices at a random scale; origins far away, just off a triangle's plane, in it, next to or on
+// a vertex (with its skip rule); rays in packets of one length from 2^-140 to 2^40 (or of mixed
+// lengths), aimed at vertices, edges, just beside edges and inside triangles, some components
+// nudged by ulps, zeroed or shrunk. Here the screen's range guards matter: without the
+// direction guard (packets of lengths below 2^-20, where the watertight test's 1/d[kz] and its
+// products overflow) or the vertex guard (coordinates relative to the origin below 2^-32 or
+// above 2^32, where products underflow or overflow) rays differ.
+TEST(QbvhPacket, RandomAdversarialPacketsMatchSingleRays) {
+  std::uint64_t state = 41;
+  const auto uniform = [&state] {  // in [0, 1)
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return float(state >> 40) * 0x1p-24f;
+  };
+  const auto pick = [&state](std::size_t n) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return std::size_t((state >> 33) % n);
+  };
+  const auto pow2 = [&uniform](float lo, float hi) { return std::exp2(lo + (hi - lo) * uniform()); };
+  const auto sign = [&uniform](float x) { return uniform() < 0.5f ? x : -x; };
+  const auto rdir = [&uniform] { return Vec3f{2 * uniform() - 1, 2 * uniform() - 1, 2 * uniform() - 1}; };
+  std::size_t rays_total = 0, occluded = 0;
+  for (int round = 0; round < 300; ++round) {
+    const bool extreme = round % 3 == 2;  // coordinates far below or above 1
+    const float scale = !extreme ? pow2(-5, 5) : round % 2 ? pow2(-90, -33) : pow2(33, 60);
+    const Vec3f centre = Vec3f{sign(pow2(-2, 12)), sign(pow2(-2, 12)), sign(pow2(-2, 12))} * scale;
+    std::vector<Vec3f> positions;
+    std::vector<Triangle> triangles;
+    for (int t = 0; t < 24; ++t) {
+      Vec3f a = centre + rdir() * scale, b = centre + rdir() * scale, c = centre + rdir() * scale;
+      if (t % 4 == 1) c = a + (b - a) * uniform() + rdir() * (scale * pow2(-30, -3));  // sliver
+      if (t % 4 == 2) c = a + rdir() * (scale * pow2(-30, -3));                        // needle
+      if (t % 4 == 3) a = positions[pick(positions.size())];                           // shares a vertex
+      const auto base = std::uint32_t(positions.size());
+      positions.insert(positions.end(), {a, b, c});
+      triangles.push_back({base, base + 1, base + 2});
+    }
+    const Mesh mesh = test::make_mesh(std::move(positions), triangles);
+    std::vector<Ray> rays;
+    for (int o = 0; o < 6; ++o) {
+      const Triangle& t = mesh.triangles[pick(mesh.triangles.size())];
+      const Vec3f a = mesh.positions[t[0]], b = mesh.positions[t[1]], c = mesh.positions[t[2]];
+      const Vec3f n = normalize(cross(b - a, c - a));
+      Vec3f origin = a;  // o == 4: on a vertex, with its skip rule
+      if (o == 0) origin = centre + rdir() * (scale * pow2(0, 24));
+      if (o == 1) origin = a + (b - a) * uniform() + (c - a) * (0.5f * uniform()) + n * sign(scale * pow2(-40, -2));
+      if (o == 2) origin = a + (b - a) * (4 * uniform() - 2) + (c - a) * (4 * uniform() - 2);
+      if (o == 3) origin = a + rdir() * (scale * pow2(-35, -5));
+      if (!is_finite(origin)) continue;
+      const bool mixed = o == 5;
+      const float length = extreme ? pow2(-3, 3) : o % 2 ? pow2(-140, -21) : pow2(-15, 40);
+      for (int k = 0; k < 32; ++k) {
+        const Triangle& u = mesh.triangles[pick(mesh.triangles.size())];
+        const Vec3f p = mesh.positions[u[pick(3)]], q = mesh.positions[u[pick(3)]], r = mesh.positions[u[pick(3)]];
+        Vec3f target = p;
+        if (k % 4 == 1) target = p + (q - p) * uniform();
+        if (k % 4 == 2) target = p + (q - p) * uniform() + (r - p) * sign(pow2(-30, -5));
+        if (k % 4 == 3) target = p * (1.0f / 3.0f) + q * (1.0f / 3.0f) + r * (1.0f / 3.0f);
+        Vec3f d = target - origin;
+        const float m = std::max(std::fabs(d.x), std::max(std::fabs(d.y), std::fabs(d.z)));
+        if (!(m > 0.0f) || !std::isfinite(m)) continue;
+        d = d * ((mixed ? pow2(-40, 40) : length) / m);
+        float& comp = k % 3 == 0 ? d.x : k % 3 == 1 ? d.y : d.z;
+        if (k % 5 == 1) comp = std::nextafter(comp, sign(1.0f) * std::numeric_limits<float>::infinity());
+        if (k % 7 == 2) comp = sign(0.0f);
+        if (k % 9 == 3) comp *= pow2(-140, -20);
+        Ray ray;
+        ray.origin = origin;
+        ray.dir = d;
+        if (o == 4) ray.skip_vertex = t[0];
+        rays.push_back(ray);
+      }
+    }
+    const Counts c = expect_packets_match_single_rays(mesh, rays, "round " + std::to_string(round));
+    rays_total += c.rays;
+    occluded += c.occluded;
+    if (::testing::Test::HasFailure()) break;
+  }
+  expect_both_answers({rays_total, occluded}, "random adversarial packets");
+}
+
+// Axis-aligned geometry (every box plane of the tree is a coordinate of the mesh) seen from its
+// own vertices, so origins lie exactly on box planes; directions with components exactly 0 and
+// -0 make the slab distances ±inf and NaN (0 · inf), the case box_test's operand order covers.
+// Directions to neighbouring vertices run along edges; to the vertex beyond, through a vertex.
 TEST(QbvhPacket, ZeroAndMinusZeroDirectionsFromOriginsOnBoxPlanesMatchSingleRays) {
   const Mesh mesh = scenes::city_block(2, 8.0f, 8);
   std::vector<Ray> rays;

@@ -49,23 +49,30 @@ inline constexpr int kAloneRays = 2;
 /// The packets' leaf screen. The rays share their origin o, so with the block's vertices
 /// relative to it (A = a - o, B = b - o, C = c - o: the watertight test's own first roundings)
 /// the edge normals C x B, A x C, B x A are the packet's, and a ray's three edge values are dot
-/// products with its direction d: U = det(C, B, d), V = det(A, C, d), W = det(B, A, d) — the
-/// watertight test's sheared 2-D edge functions times +-d[kz], one sign for all three. The
-/// line o + t d meets the triangle's plane at t = T / (U + V + W), T = det(A, C, B).
+/// products with its direction d: U = det(C, B, d), V = det(A, C, d), W = det(B, A, d) — exactly
+/// |d[kz]| times the watertight test's sheared 2-D edge functions (its shear subtracts multiples
+/// of d, which leaves the determinants alone, and its kx/ky swap for d[kz] < 0 keeps the factor
+/// positive). The line o + t d meets the triangle's plane at t = T / (U + V + W), T = det(A, C, B).
 /// - A ray with one edge value clearly positive and another clearly negative misses the
 ///   triangle, and the watertight test (triangle_test_relative) finds so too.
 /// - A ray with all three clearly of one sign and T clearly of that sign hits it at t > 0; with
 ///   tnear <= 0 and tfar infinite (AO rays) the watertight test counts that hit too.
 /// "Clearly": beyond kScreenBound * |B|max |C|max |d|max for U (V, W alike; |d|max the
-/// packet's largest), beyond kScreenVolumeBound * |A|max |B|max |C|max for T. The float error of
-/// these products is below 30 unit roundoffs of those scales, the watertight test's own (its
-/// shear constants, sheared coordinates and products) below 32 for the edges and 144 for T;
-/// the bounds are 256 and 512. A ray neither clearly out nor clearly in takes the watertight
-/// test itself, so every answer is still occluded()'s, bit for bit. The error bounds hold while
-/// nothing underflows or overflows: a vertex whose largest coordinate relative to o lies
-/// outside [kScreenVertexMin, kScreenVertexMax] (the origin's own vertex gives 0) sends its
-/// block to the watertight test, and so does a packet whose |d|max lies outside
-/// [kScreenDirMin, kScreenDirMax].
+/// packet's largest component), beyond kScreenVolumeBound * |A|max |B|max |C|max for T. The
+/// watertight test's float sign of an edge function is its exact sign on the rounded sheared
+/// coordinates (two products, rounding is monotonic; an exact 0 goes to the double fallback),
+/// and those coordinates (its shear constants, |shear| <= 1, and their products) move the edge
+/// functions by less than 32 unit roundoffs of that scale, its T (in double from them) by less
+/// than 144; the float error of our products is below 30 for both. The bounds are 256 and 512 (a
+/// search for the worst case found below 18). A ray neither clearly out nor clearly in takes the
+/// watertight test itself, so every answer is still occluded()'s, bit for bit. A ray much shorter
+/// than the packet's longest only gets a wider band: to be decided its edge values must exceed
+/// a bound set by the longest, which needs |d|max above about 2^-19 of the packet's. The error
+/// bounds hold while nothing underflows or overflows: a vertex whose largest coordinate relative
+/// to o lies outside [kScreenVertexMin, kScreenVertexMax] (the origin's own vertex gives 0)
+/// sends its block to the watertight test, and so does a packet whose |d|max lies outside
+/// [kScreenDirMin, kScreenDirMax] (below, the watertight test's 1/d[kz] times a coordinate can
+/// overflow).
 inline constexpr float kScreenBound = 256.0f * kUnitRoundoff;
 inline constexpr float kScreenVolumeBound = 512.0f * kUnitRoundoff;
 inline constexpr float kScreenVertexMin = 0x1p-32f, kScreenVertexMax = 0x1p32f;
