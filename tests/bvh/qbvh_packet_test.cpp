@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <limits>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -340,11 +341,8 @@ TEST(QbvhPacket, PacketsScreenNearEdgesVerticesAndPlanesAsSingleRaysDo) {
 // as hits, the bound taken for unit directions, and the bound taken from the packet's smallest
 // component.
 TEST(QbvhPacket, ScreenedPacketsWithSkipTrianglesAnyDirectionLengthAndExtremeScalesMatchSingleRays) {
-  std::uint64_t state = 31;
-  const auto uniform = [&state] {  // in [0, 1)
-    state = state * 6364136223846793005ull + 1442695040888963407ull;
-    return float(state >> 40) * 0x1p-24f;
-  };
+  std::mt19937_64 rng(31);
+  const auto uniform = [&rng] { return test::uniform(rng); };
   const auto scaled = [](const Mesh& m, float s) {
     std::vector<Vec3f> p = m.positions;
     for (Vec3f& x : p) x = x * s;
@@ -399,15 +397,9 @@ TEST(QbvhPacket, ScreenedPacketsWithSkipTrianglesAnyDirectionLengthAndExtremeSca
 // products overflow) or the vertex guard (coordinates relative to the origin below 2^-32 or
 // above 2^32, where products underflow or overflow) rays differ.
 TEST(QbvhPacket, RandomAdversarialPacketsMatchSingleRays) {
-  std::uint64_t state = 41;
-  const auto uniform = [&state] {  // in [0, 1)
-    state = state * 6364136223846793005ull + 1442695040888963407ull;
-    return float(state >> 40) * 0x1p-24f;
-  };
-  const auto pick = [&state](std::size_t n) {
-    state = state * 6364136223846793005ull + 1442695040888963407ull;
-    return std::size_t((state >> 33) % n);
-  };
+  std::mt19937_64 rng(41);
+  const auto uniform = [&rng] { return test::uniform(rng); };
+  const auto pick = [&rng](std::size_t n) { return std::size_t(rng() % n); };
   const auto pow2 = [&uniform](float lo, float hi) { return std::exp2(lo + (hi - lo) * uniform()); };
   const auto sign = [&uniform](float x) { return uniform() < 0.5f ? x : -x; };
   const auto rdir = [&uniform] { return Vec3f{2 * uniform() - 1, 2 * uniform() - 1, 2 * uniform() - 1}; };

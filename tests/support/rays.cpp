@@ -5,8 +5,9 @@
 #include <map>
 
 namespace quadvis::test {
-namespace {
 float uniform(std::mt19937_64& rng) { return std::uniform_real_distribution<float>(0.0f, 1.0f)(rng); }
+
+namespace {
 Vec3f direction(std::mt19937_64& rng) {
   const float z = 2.0f * uniform(rng) - 1.0f, phi = 6.2831853f * uniform(rng);
   const float s = std::sqrt(std::fmax(0.0f, 1.0f - z * z));

@@ -4,6 +4,7 @@
 #include <quadvis/ray.hpp>
 
 #include <cstdint>
+#include <random>
 #include <vector>
 
 namespace quadvis::test {
@@ -24,5 +25,7 @@ std::vector<Ray> rays_from_point(Vec3f inside, std::size_t n, std::uint64_t seed
 std::vector<Ray> rays_from_vertices(const Mesh& mesh, std::size_t per_vertex, std::uint64_t seed);
 /// A uniformly random unit vector.
 Vec3f random_direction(std::uint64_t& state);
+/// A uniform float in [0, 1).
+float uniform(std::mt19937_64& rng);
 
 }  // namespace quadvis::test
