@@ -74,24 +74,39 @@ auto median_build(unsigned repeat, Build build, Ms ms, double& median_ms) {
   return made;
 }
 
-// Mrays/s of `trace` over `rays` on one thread (serial) or on all (TBB chunks), median of
-// `repeat` runs; the answers of the last run stay in `out`.
-template <class Out, class Fn>
-double time_trace(std::span<const Ray> rays, std::vector<Out>& out, bool parallel, unsigned repeat, Fn trace) {
-  out.assign(rays.size(), Out{});
-  std::vector<double> mrays;
-  for (unsigned r = 0; r < repeat; ++r) {
-    const auto start = std::chrono::steady_clock::now();
-    if (!parallel) {
-      trace(rays, std::span<Out>(out));
-    } else {
-      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 1024), [&](const auto& range) {
-        trace(rays.subspan(range.begin(), range.size()), std::span<Out>(out).subspan(range.begin(), range.size()));
-      });
+/// One figure for several backends: Mrays/s of `trace(i, rays, out)` for each i in `who` over its
+/// rays (`rays_of(i)`), on one thread (serial) or on all (TBB chunks), the median of `repeat`
+/// runs. The runs are interleaved: round r runs every backend once, starting from the r-th (so no
+/// backend always follows the same one). A slow spell of a shared machine, which lasts longer
+/// than one run, then falls on every backend of the round alike instead of on one backend's
+/// runs, so the ratios between backends are steadier than the figures themselves. After each
+/// backend's first run `check(i, out)` sees its answers (who[0]'s come first).
+template <class Out>
+std::vector<double> time_interleaved(const std::vector<std::size_t>& who, bool parallel, unsigned repeat,
+                                     const std::function<std::span<const Ray>(std::size_t)>& rays_of,
+                                     const std::function<void(std::size_t, std::span<const Ray>, std::span<Out>)>& trace,
+                                     const std::function<void(std::size_t, const std::vector<Out>&)>& check) {
+  std::vector<std::vector<double>> mrays(who.size());
+  std::vector<Out> out;
+  for (unsigned r = 0; r < repeat; ++r)
+    for (std::size_t k = 0; k < who.size(); ++k) {
+      const std::size_t j = (k + r) % who.size(), i = who[j];
+      const std::span<const Ray> rays = rays_of(i);
+      out.assign(rays.size(), Out{});
+      const auto start = std::chrono::steady_clock::now();
+      if (!parallel) {
+        trace(i, rays, std::span<Out>(out));
+      } else {
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 1024), [&](const auto& range) {
+          trace(i, rays.subspan(range.begin(), range.size()), std::span<Out>(out).subspan(range.begin(), range.size()));
+        });
+      }
+      mrays[j].push_back(double(rays.size()) / seconds_since(start) * 1e-6);
+      if (r == 0) check(i, out);
     }
-    mrays.push_back(double(rays.size()) / seconds_since(start) * 1e-6);
-  }
-  return median(mrays);
+  std::vector<double> medians;
+  for (const auto& m : mrays) medians.push_back(median(m));
+  return medians;
 }
 
 std::vector<Ray> ao_workload(const Mesh& mesh, unsigned samples, std::size_t max_rays) {
@@ -401,59 +416,70 @@ int run_bench(const BenchOptions& opt) {
                              {"mesh_bytes_per_triangle", double(mesh_bytes(mesh)) / double(std::max<std::size_t>(1, mesh.triangle_count()))},
                              {"ao_rays", ao.size()},
                              {"los_rays", los.size()}, {"backends", nlohmann::json::array()}};
-    // The reference answers: the first backend's (the quad-BVH's), compared ray by ray.
-    std::vector<std::uint8_t> ref_ao_occ, ref_los_occ;
-    std::vector<Hit> ref_ao_hit;
     struct Row {
       std::string name;
-      double occ1, occn, hit1, hitn, los1, losn;
-    };
-    std::vector<Row> rows;
-    for (Backend& b : backends) {
-      const std::size_t n_ao = b.ray_limit ? std::min(b.ray_limit, ao.size()) : ao.size();
-      const std::size_t n_los = b.ray_limit ? std::min(b.ray_limit, los.size()) : los.size();
-      const std::span<const Ray> ao_rays(ao.data(), n_ao), los_rays(los.data(), n_los);
-      auto occ_fn = [&](std::span<const Ray> r, std::span<std::uint8_t> o) {
-        if (b.occluded) b.occluded(r, o); else b.tracer->occluded(r, o);
-      };
-      auto hit_fn = [&](std::span<const Ray> r, std::span<Hit> o) { b.tracer->intersect(r, o); };
-      std::vector<std::uint8_t> occ, los_occ;
-      std::vector<Hit> hits;
-      Row row{b.name, 0, 0, 0, 0, 0, 0};
-      row.occ1 = time_trace(ao_rays, occ, false, opt.repeat, occ_fn);
-      row.occn = time_trace(ao_rays, occ, true, opt.repeat, occ_fn);
-      row.los1 = time_trace(los_rays, los_occ, false, opt.repeat, occ_fn);
-      row.losn = time_trace(los_rays, los_occ, true, opt.repeat, occ_fn);
-      const bool closest = !b.occluded;  // packet variants measure occlusion only
-      if (closest) {
-        row.hit1 = time_trace(ao_rays, hits, false, opt.repeat, hit_fn);
-        row.hitn = time_trace(ao_rays, hits, true, opt.repeat, hit_fn);
-      }
-      if (ref_ao_occ.empty()) {
-        ref_ao_occ = occ;
-        ref_los_occ = los_occ;
-        ref_ao_hit = hits;
-      }
+      double occ1 = 0, occn = 0, hit1 = 0, hitn = 0, los1 = 0, losn = 0;
       std::size_t occ_hits = 0, occ_diff = 0, los_hits = 0, los_diff = 0, hit_hits = 0, hit_diff = 0;
-      for (std::size_t i = 0; i < n_ao; ++i) {
-        occ_hits += occ[i];
-        occ_diff += occ[i] != ref_ao_occ[i];
+    };
+    std::vector<Row> rows(backends.size());
+    std::vector<std::size_t> every, closest;  // closest hit: not the packet rows, which measure occlusion only
+    for (std::size_t i = 0; i < backends.size(); ++i) {
+      rows[i].name = backends[i].name;
+      every.push_back(i);
+      if (!backends[i].occluded) closest.push_back(i);
+    }
+    const auto limited = [&](const std::vector<Ray>& rays) {
+      return [&backends, all = std::span<const Ray>(rays)](std::size_t i) {
+        const std::size_t limit = backends[i].ray_limit;
+        return all.first(limit ? std::min(limit, all.size()) : all.size());
+      };
+    };
+    const auto occluded = [&](std::size_t i, std::span<const Ray> r, std::span<std::uint8_t> o) {
+      if (backends[i].occluded) backends[i].occluded(r, o); else backends[i].tracer->occluded(r, o);
+    };
+    const auto intersect = [&](std::size_t i, std::span<const Ray> r, std::span<Hit> o) { backends[i].tracer->intersect(r, o); };
+    // The reference answers: the first backend's (the quad-BVH's), compared ray by ray with every
+    // backend's, on the runs on all threads.
+    std::vector<std::uint8_t> ref_ao_occ, ref_los_occ;
+    std::vector<Hit> ref_ao_hit;
+    const auto compare = [](auto& ref, const auto& out, std::size_t& hits, std::size_t& diff, auto is_hit) {
+      if (ref.empty()) ref = out;
+      for (std::size_t k = 0; k < out.size(); ++k) {
+        hits += is_hit(out[k]);
+        diff += k < ref.size() && is_hit(out[k]) != is_hit(ref[k]);
       }
-      for (std::size_t i = 0; i < n_los; ++i) {
-        los_hits += los_occ[i];
-        los_diff += los_occ[i] != ref_los_occ[i];
-      }
-      if (closest)
-        for (std::size_t i = 0; i < n_ao; ++i) {
-          hit_hits += hits[i].hit();
-          hit_diff += hits[i].hit() != ref_ao_hit[i].hit();
-        }
-      if (occ_diff || los_diff || hit_diff) {
+    };
+    const auto occ_hit = [](std::uint8_t o) { return o != 0; };
+    const auto hit_hit = [](const Hit& h) { return h.hit(); };
+    const auto no_check_occ = [](std::size_t, const std::vector<std::uint8_t>&) {};
+    const auto put = [&](double Row::*field, const std::vector<std::size_t>& who, const std::vector<double>& mrays) {
+      for (std::size_t k = 0; k < who.size(); ++k) rows[who[k]].*field = mrays[k];
+    };
+    put(&Row::occ1, every, time_interleaved<std::uint8_t>(every, false, opt.repeat, limited(ao), occluded, no_check_occ));
+    put(&Row::occn, every, time_interleaved<std::uint8_t>(every, true, opt.repeat, limited(ao), occluded,
+                                                          [&](std::size_t i, const std::vector<std::uint8_t>& out) {
+                                                            compare(ref_ao_occ, out, rows[i].occ_hits, rows[i].occ_diff, occ_hit);
+                                                          }));
+    put(&Row::los1, every, time_interleaved<std::uint8_t>(every, false, opt.repeat, limited(los), occluded, no_check_occ));
+    put(&Row::losn, every, time_interleaved<std::uint8_t>(every, true, opt.repeat, limited(los), occluded,
+                                                          [&](std::size_t i, const std::vector<std::uint8_t>& out) {
+                                                            compare(ref_los_occ, out, rows[i].los_hits, rows[i].los_diff, occ_hit);
+                                                          }));
+    put(&Row::hit1, closest, time_interleaved<Hit>(closest, false, opt.repeat, limited(ao), intersect,
+                                                   [](std::size_t, const std::vector<Hit>&) {}));
+    put(&Row::hitn, closest, time_interleaved<Hit>(closest, true, opt.repeat, limited(ao), intersect,
+                                                   [&](std::size_t i, const std::vector<Hit>& out) {
+                                                     compare(ref_ao_hit, out, rows[i].hit_hits, rows[i].hit_diff, hit_hit);
+                                                   }));
+    for (std::size_t i = 0; i < backends.size(); ++i) {
+      const Backend& b = backends[i];
+      const Row& row = rows[i];
+      const std::size_t n_ao = limited(ao)(i).size(), n_los = limited(los)(i).size();
+      if (row.occ_diff || row.los_diff || row.hit_diff) {
         fmt::print(stderr, "quadvis: error: {}: {} disagrees with {} on {} AO occlusion, {} closest-hit and {} LOS rays\n",
-                   path, b.name, backends.front().name, occ_diff, hit_diff, los_diff);
+                   path, b.name, backends.front().name, row.occ_diff, row.hit_diff, row.los_diff);
         status = 1;
       }
-      rows.push_back(row);
       mesh_json["backends"].push_back({{"name", b.name},
                                        {"build_ms", b.build_ms},
                                        {"mtris_per_s", double(mesh.triangle_count()) / (b.build_ms * 1e3)},
@@ -469,10 +495,10 @@ int run_bench(const BenchOptions& opt) {
                                        {"closest_mrays_nt", row.hitn},
                                        {"los_mrays_1t", row.los1},
                                        {"los_mrays_nt", row.losn},
-                                       {"ao_occluded_hits", occ_hits},
-                                       {"ao_closest_hits", hit_hits},
-                                       {"los_hits", los_hits},
-                                       {"disagreements", {{"ao_occluded", occ_diff}, {"ao_closest", hit_diff}, {"los", los_diff}}}});
+                                       {"ao_occluded_hits", row.occ_hits},
+                                       {"ao_closest_hits", row.hit_hits},
+                                       {"los_hits", row.los_hits},
+                                       {"disagreements", {{"ao_occluded", row.occ_diff}, {"ao_closest", row.hit_diff}, {"los", row.los_diff}}}});
     }
     // Ratios to Embree's single-ray calls and to its 16-ray packets, computed in this run.
     const Row *embree = nullptr, *embree16 = nullptr;
@@ -541,7 +567,7 @@ void add_bench(CLI::App& app, Runner& run) {
   cmd->add_option("MESH", opt->meshes, "mesh files")->required();
   cmd->add_option("--samples", opt->samples, "AO directions per vertex")->check(CLI::PositiveNumber);
   add_threads_option(*cmd, opt->threads);
-  cmd->add_option("--repeat", opt->repeat, "timed runs per figure (the median is reported)")->check(CLI::PositiveNumber);
+  cmd->add_option("--repeat", opt->repeat, "timed runs per figure, interleaved across the backends (the median is reported)")->check(CLI::PositiveNumber);
   cmd->add_option("--max-rays", opt->max_rays, "at most this many AO rays (vertices taken at a stride)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--cgal-rays", opt->cgal_rays, "CGAL traces only the first N rays of each workload")
