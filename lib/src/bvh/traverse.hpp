@@ -81,7 +81,11 @@ template <class Isa>
 struct TraversalRay {
   using VF = simd::VFloat4<Isa>;
   geometry::WatertightRay w;
-  std::uint32_t off_kx, off_ky, off_kz;  // byte offsets of the permuted axes' rows in Tri4::a
+  // Byte offsets of the permuted axes' rows in Tri4::a. 64-bit, so that a row's address, block +
+  // off + 48 (b) or + 96 (c), folds into one addressing mode; with 32-bit offsets the sums had to
+  // be formed (and zero-extended) at every leaf: 23.1M → 21.3M instructions for the dining room's
+  // first 20,032 AO rays on the avx2 single-ray loop (callgrind).
+  std::size_t off_kx, off_ky, off_kz;
   VF wo_x, wo_y, wo_z;  // origin in the permuted axes of the watertight test
   VF sx, sy, sz;        // its shear constants
   bool has_skip;           // the ray has a skip rule (ray.hpp)
@@ -92,9 +96,9 @@ struct TraversalRay {
 
   TraversalRay(const Ray& r, const Vec3f* positions, std::size_t vertices)
       : w(geometry::prepare_watertight(r)) {
-    off_kx = std::uint32_t(w.kx) * 16;
-    off_ky = std::uint32_t(w.ky) * 16;
-    off_kz = std::uint32_t(w.kz) * 16;
+    off_kx = std::size_t(w.kx) * 16;
+    off_ky = std::size_t(w.ky) * 16;
+    off_kz = std::size_t(w.kz) * 16;
     wo_x = VF::broadcast(w.origin[w.kx]);
     wo_y = VF::broadcast(w.origin[w.ky]);
     wo_z = VF::broadcast(w.origin[w.kz]);
@@ -277,7 +281,7 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
   const VF o_x = r.wo_x, o_y = r.wo_y, o_z = r.wo_z;
   // Rows tri.a[k], tri.b[k], tri.c[k] by byte offset (a, b, c are adjacent 48-byte arrays).
   const char* base = reinterpret_cast<const char*>(&tri);
-  const auto row = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
+  const auto row = [base](std::size_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
   return triangle_test_relative<Isa, AnyHit>(
       r, row(r.off_kx) - o_x, row(r.off_ky) - o_y, row(r.off_kz) - o_z, row(r.off_kx + 48) - o_x,
       row(r.off_ky + 48) - o_y, row(r.off_kz + 48) - o_z, row(r.off_kx + 96) - o_x, row(r.off_ky + 96) - o_y,
@@ -290,6 +294,28 @@ template <class Isa, bool AnyHit, class Counters = NoCounters>
   simd::prefetch(n);
   simd::prefetch(reinterpret_cast<const char*>(n) + 128);
 }
+
+/// An entry of trace_from's stack: ref an inner node's index or kLeafBit | a leaf's first block,
+/// blocks the leaf's block count, dist (closest hit only) the entry distance. Any hit's is one
+/// 64-bit word, written in one store: GCC 12 split the loop pushing a node's children as 12-byte
+/// {ref, blocks, dist} entries into one loop per field (loop distribution), 21.3M → 20.2M
+/// instructions on the rays above.
+template <bool WithDist>
+struct StackEntry {
+  std::uint32_t ref_, blocks_;
+  float dist;
+  static StackEntry make(std::uint32_t ref, std::uint32_t blocks, float dist) { return {ref, blocks, dist}; }
+  std::uint32_t ref() const { return ref_; }
+  std::uint32_t blocks() const { return blocks_; }
+};
+template <>
+struct StackEntry<false> {
+  std::uint64_t bits;  // ref | blocks << 32
+  static constexpr float dist = 0.0f;
+  static StackEntry make(std::uint32_t ref, std::uint32_t blocks, float) { return {ref | std::uint64_t(blocks) << 32}; }
+  std::uint32_t ref() const { return std::uint32_t(bits); }
+  std::uint32_t blocks() const { return std::uint32_t(bits >> 32); }
+};
 
 /// Any hit (AnyHit = true: returns at the first hit) or closest hit (children visited near to
 /// far, pruned by the best t so far; ties between triangles broken by the lower id so the
@@ -317,16 +343,12 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
   using VF = typename Wide::VF;
   using Node = typename Wide::Node;
   const Node* const nodes = Wide::nodes(bvh);
-  const VF tnear_v = br.tnear;
   VF tfar_v = VF::broadcast(tfar * kRobustFarScale);
   bool found = false;
 
-  // ref: inner node index, or kLeafBit | first block; blocks: the leaf's block count.
-  struct Entry {
-    std::uint32_t ref;
-    std::uint32_t blocks;
-    float dist;
-  };
+  // ref: inner node index, or kLeafBit | first block; blocks: the leaf's block count; dist
+  // (closest hit only) the entry distance.
+  using Entry = StackEntry<!AnyHit>;
   Entry stack[Wide::stack_size];
   int top = 0;
   alignas(16) float t[4], u[4], v[4];
@@ -339,7 +361,7 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
       const Node& node = nodes[cur];
       if constexpr (Counters::enabled) ++counters->nodes;
       VF entry;
-      unsigned mask = box_test(br, node, tnear_v, tfar_v, entry);
+      unsigned mask = box_test(br, node, br.tnear, tfar_v, entry);
       if constexpr (AnyHit) {
         // Leaf children are tested first, in lane order, then inner children in reverse lane
         // order: push the inner ones, then the leaves but the first, and go on with the first.
@@ -349,7 +371,7 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
           for (; inner & (inner - 1); inner &= inner - 1) {
             const std::uint32_t child = node.child[std::countr_zero(inner)];
             prefetch_node(nodes + child);
-            stack[top++] = {child, 0, 0.0f};
+            stack[top++] = Entry::make(child, 0, 0.0f);
           }
           cur = node.child[std::countr_zero(inner)];
           continue;
@@ -358,11 +380,11 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
           for (; inner; inner &= inner - 1) {
             const std::uint32_t child = node.child[std::countr_zero(inner)];
             prefetch_node(nodes + child);
-            stack[top++] = {child, 0, 0.0f};
+            stack[top++] = Entry::make(child, 0, 0.0f);
           }
           for (unsigned m = leaves & (leaves - 1); m; m &= ~(1u << (31 - std::countl_zero(m)))) {
             const int i = 31 - std::countl_zero(m);
-            stack[top++] = {node.child[i], node.blocks[i], 0.0f};
+            stack[top++] = Entry::make(node.child[i], node.blocks[i], 0.0f);
           }
           const int i = std::countr_zero(leaves);
           cur = node.child[i];
@@ -382,18 +404,18 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
           // Two or more: push them all, sort the pushed ones by entry distance (descending, so
           // the nearest is on top), pop the nearest.
           const int first = top;
-          stack[top++] = {node.child[i0], node.blocks[i0], entry_dist[i0]};
+          stack[top++] = Entry::make(node.child[i0], node.blocks[i0], entry_dist[i0]);
           for (; mask; mask &= mask - 1) {
             const int i = std::countr_zero(mask);
-            const Entry x{node.child[i], node.blocks[i], entry_dist[i]};
-            if (!(x.ref & kLeafBit)) prefetch_node(nodes + x.ref);
+            const Entry x = Entry::make(node.child[i], node.blocks[i], entry_dist[i]);
+            if (!(x.ref() & kLeafBit)) prefetch_node(nodes + x.ref());
             int b = top++;
             for (; b > first && stack[b - 1].dist < x.dist; --b) stack[b] = stack[b - 1];
             stack[b] = x;
           }
           const Entry e = stack[--top];
-          cur = e.ref;
-          cur_blocks = e.blocks;
+          cur = e.ref();
+          cur_blocks = e.blocks();
           continue;
         }
       }
@@ -425,8 +447,8 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
       if (top == 0) return found;
       const Entry e = stack[--top];
       if (!AnyHit && e.dist > tfar * kRobustFarScale) continue;
-      cur = e.ref;
-      cur_blocks = e.blocks;
+      cur = e.ref();
+      cur_blocks = e.blocks();
       break;
     }
   }

@@ -228,7 +228,7 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
         Bx.store(rel[1][0]), By.store(rel[1][1]), Bz.store(rel[1][2]);
         Cx.store(rel[2][0]), Cy.store(rel[2][1]), Cz.store(rel[2][2]);
         const char* base = reinterpret_cast<const char*>(rel);
-        const auto row = [base](std::uint32_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
+        const auto row = [base](std::size_t offset) { return VF::load(reinterpret_cast<const float*>(base + offset)); };
         for (unsigned rays_left = cur_mask; rays_left; rays_left &= rays_left - 1) {
           const int k = std::countr_zero(rays_left);
           if (screen) {
