@@ -60,20 +60,6 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-/// `build` run `repeat` times: the last structure, and the median of the times `ms` reports.
-template <class Build, class Ms>
-auto median_build(unsigned repeat, Build build, Ms ms, double& median_ms) {
-  std::vector<double> times;
-  auto made = build();
-  times.push_back(ms(*made));
-  for (unsigned r = 1; r < repeat; ++r) {
-    made = build();
-    times.push_back(ms(*made));
-  }
-  median_ms = median(times);
-  return made;
-}
-
 /// One figure for several backends: Mrays/s of `trace(i, rays, out)` for each i in `who` over its
 /// rays (`rays_of(i)`), on one thread (serial) or on all (TBB chunks), the median of `repeat`
 /// runs. The runs are interleaved: round r runs every backend once, starting from the r-th (so no
@@ -143,81 +129,116 @@ std::vector<Ray> los_workload(const Mesh& mesh, std::size_t n) {
   return rays;
 }
 
+/// A structure the bench builds, `repeat` times (once if `once`): build() makes one and says its
+/// build time in ms; rows(structure, median ms) adds the backends that trace it.
+struct Structure {
+  std::function<std::shared_ptr<const Tracer>(double& ms)> build;
+  std::function<void(const std::shared_ptr<const Tracer>&, double, std::vector<Backend>&)> rows;
+  bool once = false;
+};
+
 std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, std::size_t cgal_rays, unsigned repeat,
                                    std::vector<std::string>& notes) {
   (void)notes;  // only written when Embree is absent
-  std::vector<Backend> out;
   // A tracer's bytes and the Mesh's (mesh_bytes: positions, triangles, triangle → polygon, the
   // polygons, normals), per triangle of the mesh: what a run holds to trace it.
   const double mesh_b = double(mesh_bytes(mesh));
-  const auto with_mesh = [&](std::size_t tracer_bytes) {
+  const auto with_mesh = [mesh_b, &mesh](std::size_t tracer_bytes) {
     return (double(tracer_bytes) + mesh_b) / double(std::max<std::size_t>(1, mesh.triangle_count()));
   };
+  std::vector<Structure> structures;
   std::stringstream ss(list);
   std::string name;
   while (std::getline(ss, name, ',')) {
     if (name == "qbvh") {
-      for (Isa isa : available_isas()) {
-        Backend b;
-        b.name = std::string("qbvh-") + isa_name(isa);
-        std::shared_ptr<const Qbvh> q = median_build(
-            repeat, [&] { return Qbvh::build(mesh, {}, isa); }, [](const Qbvh& t) { return t.stats().build_ms; },
-            b.build_ms);
-        b.bytes_per_triangle = q->stats().bytes_per_triangle();
-        b.bytes_per_triangle_with_mesh = with_mesh(q->stats().tracer_bytes());
-        b.inner_nodes = (long long)q->stats().inner_nodes;
-        b.max_depth = (long long)q->stats().max_leaf_depth;
-        b.tracer = q;
-        out.push_back(b);
-        // The reference's packets would only measure the reference; sse41 has no packet kernel.
-        if (isa == Isa::scalar || !traces_packets(isa)) continue;
-        // The same tree through occluded_from_origin: runs of rays sharing an origin as packets.
-        b.name += "-packet";
-        b.occluded = [q](std::span<const Ray> r, std::span<std::uint8_t> o) { q->occluded_from_origin(r, o); };
-        out.push_back(std::move(b));
-      }
+      for (Isa isa : available_isas())
+        structures.push_back(
+            {[&mesh, isa](double& ms) {
+               auto q = Qbvh::build(mesh, {}, isa);
+               ms = q->stats().build_ms;
+               return std::shared_ptr<const Tracer>(std::move(q));
+             },
+             [isa, with_mesh](const std::shared_ptr<const Tracer>& t, double ms, std::vector<Backend>& out) {
+               const auto q = std::static_pointer_cast<const Qbvh>(t);
+               Backend b;
+               b.name = std::string("qbvh-") + isa_name(isa);
+               b.build_ms = ms;
+               b.bytes_per_triangle = q->stats().bytes_per_triangle();
+               b.bytes_per_triangle_with_mesh = with_mesh(q->stats().tracer_bytes());
+               b.inner_nodes = (long long)q->stats().inner_nodes;
+               b.max_depth = (long long)q->stats().max_leaf_depth;
+               b.tracer = q;
+               out.push_back(b);
+               // The reference's packets would only measure the reference; sse41 has no packet kernel.
+               if (isa == Isa::scalar || !traces_packets(isa)) return;
+               // The same tree through occluded_from_origin: runs of rays sharing an origin as packets.
+               b.name += "-packet";
+               b.occluded = [q](std::span<const Ray> r, std::span<std::uint8_t> o) { q->occluded_from_origin(r, o); };
+               out.push_back(std::move(b));
+             }});
     } else if (name == "bvh2") {
-      Backend b;
-      b.name = "bvh2";
-      std::shared_ptr<const Bvh2> t = median_build(
-          repeat, [&] { return Bvh2::build(mesh); }, [](const Bvh2& x) { return x.stats().build_ms; }, b.build_ms);
-      b.bytes_per_triangle = t->stats().bytes_per_triangle();
-      b.bytes_per_triangle_with_mesh = with_mesh(t->stats().tracer_bytes());
-      b.inner_nodes = (long long)t->stats().inner_nodes;
-      b.max_depth = (long long)t->stats().max_leaf_depth;
-      b.tracer = std::move(t);
-      out.push_back(std::move(b));
+      structures.push_back({[&mesh](double& ms) {
+                              auto t = Bvh2::build(mesh);
+                              ms = t->stats().build_ms;
+                              return std::shared_ptr<const Tracer>(std::move(t));
+                            },
+                            [with_mesh](const std::shared_ptr<const Tracer>& t, double ms, std::vector<Backend>& out) {
+                              const auto x = std::static_pointer_cast<const Bvh2>(t);
+                              Backend b;
+                              b.name = "bvh2";
+                              b.build_ms = ms;
+                              b.bytes_per_triangle = x->stats().bytes_per_triangle();
+                              b.bytes_per_triangle_with_mesh = with_mesh(x->stats().tracer_bytes());
+                              b.inner_nodes = (long long)x->stats().inner_nodes;
+                              b.max_depth = (long long)x->stats().max_leaf_depth;
+                              b.tracer = x;
+                              out.push_back(std::move(b));
+                            }});
     } else if (name == "cgal") {
-      Backend b;
-      b.name = "cgal";
-      const auto start = std::chrono::steady_clock::now();
-      b.tracer = check::make_cgal_tracer(mesh);
-      b.build_ms = seconds_since(start) * 1e3;
-      b.ray_limit = cgal_rays;
-      out.push_back(std::move(b));
+      // Built once, not `repeat` times: its tree is large, and two at a time would pass what the
+      // memory check counted (bench_trees).
+      structures.push_back({[&mesh](double& ms) {
+                              const auto start = std::chrono::steady_clock::now();
+                              std::shared_ptr<const Tracer> t = check::make_cgal_tracer(mesh);
+                              ms = seconds_since(start) * 1e3;
+                              return t;
+                            },
+                            [cgal_rays](const std::shared_ptr<const Tracer>& t, double ms, std::vector<Backend>& out) {
+                              Backend b;
+                              b.name = "cgal";
+                              b.build_ms = ms;
+                              b.tracer = t;
+                              b.ray_limit = cgal_rays;
+                              out.push_back(std::move(b));
+                            },
+                            true});
     } else if (name == "embree") {
 #ifdef QUADVIS_HAVE_EMBREE
       // "embree": the high-quality tree (spatial splits), Embree's fastest to trace, with its
       // single-ray and packet calls; "embree-medium": its default binned-SAH build, single rays.
-      for (const bench::EmbreeQuality quality : {bench::EmbreeQuality::high, bench::EmbreeQuality::medium}) {
-        const bool high = quality == bench::EmbreeQuality::high;
-        double build_ms = 0;
-        std::shared_ptr<const bench::EmbreeTracer> e = median_build(
-            repeat, [&] { return std::make_unique<bench::EmbreeTracer>(mesh, quality); },
-            [](const bench::EmbreeTracer& x) { return x.build_ms(); }, build_ms);
-        for (int width : {1, 8, 16}) {
-          if (!high && width > 1) continue;
-          Backend b;
-          b.name = std::string(high ? "embree" : "embree-medium") + (width == 1 ? "" : fmt::format("-packet{}", width));
-          b.build_ms = build_ms;
-          b.bytes_per_triangle = double(e->memory_bytes()) / double(std::max<std::size_t>(1, mesh.triangle_count()));
-          b.bytes_per_triangle_with_mesh = with_mesh(e->memory_bytes());
-          b.tracer = e;
-          if (width > 1)
-            b.occluded = [e, width](std::span<const Ray> r, std::span<std::uint8_t> o) { e->occluded_packets(r, o, width); };
-          out.push_back(std::move(b));
-        }
-      }
+      for (const bench::EmbreeQuality quality : {bench::EmbreeQuality::high, bench::EmbreeQuality::medium})
+        structures.push_back(
+            {[&mesh, quality](double& ms) {
+               auto e = std::make_unique<bench::EmbreeTracer>(mesh, quality);
+               ms = e->build_ms();
+               return std::shared_ptr<const Tracer>(std::move(e));
+             },
+             [quality, with_mesh, &mesh](const std::shared_ptr<const Tracer>& t, double ms, std::vector<Backend>& out) {
+               const auto e = std::static_pointer_cast<const bench::EmbreeTracer>(t);
+               const bool high = quality == bench::EmbreeQuality::high;
+               for (int width : {1, 8, 16}) {
+                 if (!high && width > 1) continue;
+                 Backend b;
+                 b.name = std::string(high ? "embree" : "embree-medium") + (width == 1 ? "" : fmt::format("-packet{}", width));
+                 b.build_ms = ms;
+                 b.bytes_per_triangle = double(e->memory_bytes()) / double(std::max<std::size_t>(1, mesh.triangle_count()));
+                 b.bytes_per_triangle_with_mesh = with_mesh(e->memory_bytes());
+                 b.tracer = e;
+                 if (width > 1)
+                   b.occluded = [e, width](std::span<const Ray> r, std::span<std::uint8_t> o) { e->occluded_packets(r, o, width); };
+                 out.push_back(std::move(b));
+               }
+             }});
 #else
       notes.push_back("embree: not found at configure time (apt-get install libembree-dev), skipped");
 #endif
@@ -225,6 +246,21 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
       throw InputError("--backends: unknown backend '" + name + "' (expected qbvh, bvh2, cgal, embree)");
     }
   }
+  // The builds interleaved as the timed traces are (time_interleaved): round r builds every
+  // structure once, starting from the r-th; each new one is made while the one it replaces
+  // still exists, as in an application that rebuilds.
+  std::vector<std::shared_ptr<const Tracer>> made(structures.size());
+  std::vector<std::vector<double>> times(structures.size());
+  for (unsigned r = 0; r < repeat; ++r)
+    for (std::size_t k = 0; k < structures.size(); ++k) {
+      const std::size_t i = (k + r) % structures.size();
+      if (structures[i].once && r > 0) continue;
+      double ms = 0;
+      made[i] = structures[i].build(ms);
+      times[i].push_back(ms);
+    }
+  std::vector<Backend> out;
+  for (std::size_t i = 0; i < structures.size(); ++i) structures[i].rows(made[i], median(times[i]), out);
   return out;
 }
 
