@@ -132,7 +132,8 @@ MemoryEstimate estimate_job_memory(const MeshCounts& c, const JobTrees& trees, u
     kept_virtual += cached;
   }
   if (trees.cgal) add(kCgalTree * T, kCgalTree * T, kCgalTree * T, kCgalTree * T);
-  if (trees.embree) add(kEmbreeTree * T, kEmbreeBuild * T, kEmbreeTreeVirtual * T, kEmbreeBuildVirtual * T);
+  for (unsigned k = 0; k < trees.embree; ++k)
+    add(kEmbreeTree * T, kEmbreeBuild * T, kEmbreeTreeVirtual * T, kEmbreeBuildVirtual * T);
   const double other = double(trees.other_bytes);
   double build = mesh + kept + building + other;
   double build_virtual = mesh + kept_virtual + building_virtual + other;

@@ -164,6 +164,52 @@ TEST(CliBench, PacketRowsAndEndToEndJobsAgreeWithTheSingleRayAnswers) {
   EXPECT_NE(r.out.find("end to end"), std::string::npos) << r.out;
 }
 
+// Several rounds (--repeat 2: the runs interleaved, CGAL's tree built once) with CGAL first, so
+// the reference is a backend that traces only the first --cgal-rays rays: the rows keep the
+// order of --backends (each packet row right after its single-ray row), every backend is
+// compared on the rays the reference traced, and only the single-ray rows time closest hits —
+// the binary BVH after the packet row, so that a closest-hit figure or answer filed under the
+// wrong row (the closest-hit runs skip the packet rows) lands on the packet row and shows.
+TEST(CliBench, RowsKeepTheirOrderAndAShorterReferenceIsComparedOverSeveralRounds) {
+  test::TempDir dir;
+  const auto json = dir / "bench.json";
+  const auto r = test::run_quadvis({"bench", test::data_file("city_block.off").string(), "--samples", "8",
+                                    "--max-rays", "6000", "--repeat", "2", "--backends", "cgal,qbvh,bvh2", "--cgal-rays",
+                                    "1000", "--json", json.string(), "--quiet"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  std::ifstream in(json);
+  const auto m = nlohmann::json::parse(in)["meshes"][0];
+  const auto& rows = m["backends"];
+  ASSERT_GE(rows.size(), 4u);
+  EXPECT_EQ(rows[0]["name"], "cgal");
+  EXPECT_EQ(rows.back()["name"], "bvh2");
+  EXPECT_EQ(rows[0]["ao_rays"], 1000);
+  EXPECT_EQ(rows[1]["name"], "qbvh-scalar");
+  EXPECT_EQ(rows[2]["name"], "qbvh-sse41");
+  const nlohmann::json* single = nullptr;
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    const auto& b = rows[i];
+    const std::string name = b["name"];
+    EXPECT_EQ(b["ao_rays"], m["ao_rays"]) << name;
+    for (const char* w : {"ao_occluded", "ao_closest", "los"}) EXPECT_EQ(b["disagreements"][w], 0) << name << " " << w;
+    EXPECT_GT(b["build_ms"].get<double>(), 0.0) << name;
+    if (name.size() > 7 && name.substr(name.size() - 7) == "-packet") {
+      EXPECT_EQ(rows[i - 1]["name"], name.substr(0, name.size() - 7));  // right after its single-ray row
+      EXPECT_EQ(b["closest_mrays_1t"], 0.0) << name;
+      EXPECT_EQ(b["ao_closest_hits"], 0) << name;
+    } else {
+      EXPECT_GT(b["closest_mrays_1t"].get<double>(), 0.0) << name;
+      if (single) {
+        EXPECT_EQ(b["ao_closest_hits"], (*single)["ao_closest_hits"]) << name;
+      }
+      single = &b;
+    }
+    EXPECT_EQ(b["ao_occluded_hits"], rows[1]["ao_occluded_hits"]) << name;
+  }
+  EXPECT_GT(rows[1]["ao_closest_hits"].get<long>(), 0);
+}
+
 TEST(CliBench, UnknownBackendAndBadCountsExitTwo) {
   const auto mesh = test::data_file("icosphere.off").string();
   const auto a = test::run_quadvis({"bench", mesh, "--backends", "optix"});

@@ -151,7 +151,7 @@ TEST(MemoryEstimate, GrowsWithEveryCountAndEveryTree) {
   JobTrees with_bvh2;
   with_bvh2.bvh2 = 1;
   JobTrees everything = two;
-  everything.bvh2 = 1, everything.cgal = true, everything.embree = true, everything.other_bytes = 1'000'000;
+  everything.bvh2 = 1, everything.cgal = true, everything.embree = 2, everything.other_bytes = 1'000'000;
   EXPECT_GT(estimate_job_memory(base, two).resident, e.resident);
   EXPECT_GT(estimate_job_memory(base, with_bvh2).resident, e.resident);
   EXPECT_GT(estimate_job_memory(base, everything).resident, estimate_job_memory(base, two).resident);

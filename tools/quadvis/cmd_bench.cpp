@@ -195,8 +195,8 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
                               out.push_back(std::move(b));
                             }});
     } else if (name == "cgal") {
-      // Built once, not `repeat` times: its tree is large, and two at a time would pass what the
-      // memory check counted (bench_trees).
+      // Built once, not `repeat` times: it takes 2-4 times the others' build time, and is no
+      // target.
       structures.push_back({[&mesh](double& ms) {
                               const auto start = std::chrono::steady_clock::now();
                               std::shared_ptr<const Tracer> t = check::make_cgal_tracer(mesh);
@@ -247,8 +247,8 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
     }
   }
   // The builds interleaved as the timed traces are (time_interleaved): round r builds every
-  // structure once, starting from the r-th; each new one is made while the one it replaces
-  // still exists, as in an application that rebuilds.
+  // structure once, starting from the r-th. A structure's previous build is freed first, so
+  // the peak is every other structure and one build, what the memory check counts (bench_trees).
   std::vector<std::shared_ptr<const Tracer>> made(structures.size());
   std::vector<std::vector<double>> times(structures.size());
   for (unsigned r = 0; r < repeat; ++r)
@@ -256,6 +256,7 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
       const std::size_t i = (k + r) % structures.size();
       if (structures[i].once && r > 0) continue;
       double ms = 0;
+      made[i].reset();
       made[i] = structures[i].build(ms);
       times[i].push_back(ms);
     }
@@ -422,7 +423,7 @@ JobTrees bench_trees(const BenchOptions& opt) {
     }
     if (name == "bvh2") t.bvh2 = 1;
     if (name == "cgal") t.cgal = true;
-    if (name == "embree") t.embree = true;
+    if (name == "embree") t.embree = 2;  // its HIGH and MEDIUM scenes
   }
   // AO and LOS rays, and per backend run the occlusion bytes and closest hits of each workload.
   const std::uint64_t rays = std::uint64_t(opt.max_rays);
@@ -478,15 +479,16 @@ int run_bench(const BenchOptions& opt) {
     // backend's, on the runs on all threads.
     std::vector<std::uint8_t> ref_ao_occ, ref_los_occ;
     std::vector<Hit> ref_ao_hit;
-    const auto compare = [](auto& ref, const auto& out, std::size_t& hits, std::size_t& diff, auto is_hit) {
+    // The answers: occlusion bytes as they are, hits by whether they hit.
+    const auto compare = [](auto& ref, const auto& out, std::size_t& hits, std::size_t& diff, auto answer) {
       if (ref.empty()) ref = out;
       for (std::size_t k = 0; k < out.size(); ++k) {
-        hits += is_hit(out[k]);
-        diff += k < ref.size() && is_hit(out[k]) != is_hit(ref[k]);
+        hits += answer(out[k]) != 0;
+        diff += k < ref.size() && answer(out[k]) != answer(ref[k]);
       }
     };
-    const auto occ_hit = [](std::uint8_t o) { return o != 0; };
-    const auto hit_hit = [](const Hit& h) { return h.hit(); };
+    const auto occ_byte = [](std::uint8_t o) { return unsigned(o); };
+    const auto hit_of = [](const Hit& h) { return h.hit(); };
     const auto no_check_occ = [](std::size_t, const std::vector<std::uint8_t>&) {};
     const auto put = [&](double Row::*field, const std::vector<std::size_t>& who, const std::vector<double>& mrays) {
       for (std::size_t k = 0; k < who.size(); ++k) rows[who[k]].*field = mrays[k];
@@ -494,18 +496,18 @@ int run_bench(const BenchOptions& opt) {
     put(&Row::occ1, every, time_interleaved<std::uint8_t>(every, false, opt.repeat, limited(ao), occluded, no_check_occ));
     put(&Row::occn, every, time_interleaved<std::uint8_t>(every, true, opt.repeat, limited(ao), occluded,
                                                           [&](std::size_t i, const std::vector<std::uint8_t>& out) {
-                                                            compare(ref_ao_occ, out, rows[i].occ_hits, rows[i].occ_diff, occ_hit);
+                                                            compare(ref_ao_occ, out, rows[i].occ_hits, rows[i].occ_diff, occ_byte);
                                                           }));
     put(&Row::los1, every, time_interleaved<std::uint8_t>(every, false, opt.repeat, limited(los), occluded, no_check_occ));
     put(&Row::losn, every, time_interleaved<std::uint8_t>(every, true, opt.repeat, limited(los), occluded,
                                                           [&](std::size_t i, const std::vector<std::uint8_t>& out) {
-                                                            compare(ref_los_occ, out, rows[i].los_hits, rows[i].los_diff, occ_hit);
+                                                            compare(ref_los_occ, out, rows[i].los_hits, rows[i].los_diff, occ_byte);
                                                           }));
     put(&Row::hit1, closest, time_interleaved<Hit>(closest, false, opt.repeat, limited(ao), intersect,
                                                    [](std::size_t, const std::vector<Hit>&) {}));
     put(&Row::hitn, closest, time_interleaved<Hit>(closest, true, opt.repeat, limited(ao), intersect,
                                                    [&](std::size_t i, const std::vector<Hit>& out) {
-                                                     compare(ref_ao_hit, out, rows[i].hit_hits, rows[i].hit_diff, hit_hit);
+                                                     compare(ref_ao_hit, out, rows[i].hit_hits, rows[i].hit_diff, hit_of);
                                                    }));
     for (std::size_t i = 0; i < backends.size(); ++i) {
       const Backend& b = backends[i];

@@ -42,7 +42,7 @@ struct JobTrees {
   unsigned qbvh_wide8 = 0;
   unsigned bvh2 = 0;           ///< binary BVHs built (info, bench)
   bool cgal = false;           ///< CGAL's AABB_tree (bench)
-  bool embree = false;         ///< an Embree scene (bench)
+  unsigned embree = 0;         ///< Embree scenes (bench: its HIGH and its MEDIUM build)
   /// The results are written with the whole mesh (ao, visibility: a .vtp through VTK, which holds
   /// its own copy). Counted for every command that loads a scene: for los, check, build and render
   /// it is about as large as the build's peak, so it changes little there.
