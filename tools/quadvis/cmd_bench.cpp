@@ -137,6 +137,22 @@ struct Structure {
   bool once = false;
 };
 
+/// The row of one of our trees (the quad-BVH, the binary BVH): its build time, and its size
+/// and shape from its stats; `with_mesh` adds the Mesh's bytes (make_backends).
+template <class WithMesh>
+Backend tree_backend(std::string name, double ms, std::shared_ptr<const Tracer> tracer, const BvhStats& s,
+                     const WithMesh& with_mesh) {
+  Backend b;
+  b.name = std::move(name);
+  b.build_ms = ms;
+  b.bytes_per_triangle = s.bytes_per_triangle();
+  b.bytes_per_triangle_with_mesh = with_mesh(s.tracer_bytes());
+  b.inner_nodes = (long long)s.inner_nodes;
+  b.max_depth = (long long)s.max_leaf_depth;
+  b.tracer = std::move(tracer);
+  return b;
+}
+
 std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, std::size_t cgal_rays, unsigned repeat,
                                    std::vector<std::string>& notes) {
   (void)notes;  // only written when Embree is absent
@@ -160,14 +176,7 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
              },
              [isa, with_mesh](const std::shared_ptr<const Tracer>& t, double ms, std::vector<Backend>& out) {
                const auto q = std::static_pointer_cast<const Qbvh>(t);
-               Backend b;
-               b.name = std::string("qbvh-") + isa_name(isa);
-               b.build_ms = ms;
-               b.bytes_per_triangle = q->stats().bytes_per_triangle();
-               b.bytes_per_triangle_with_mesh = with_mesh(q->stats().tracer_bytes());
-               b.inner_nodes = (long long)q->stats().inner_nodes;
-               b.max_depth = (long long)q->stats().max_leaf_depth;
-               b.tracer = q;
+               Backend b = tree_backend(std::string("qbvh-") + isa_name(isa), ms, q, q->stats(), with_mesh);
                out.push_back(b);
                // The reference's packets would only measure the reference; sse41 has no packet kernel.
                if (isa == Isa::scalar || !traces_packets(isa)) return;
@@ -184,15 +193,7 @@ std::vector<Backend> make_backends(const Mesh& mesh, const std::string& list, st
                             },
                             [with_mesh](const std::shared_ptr<const Tracer>& t, double ms, std::vector<Backend>& out) {
                               const auto x = std::static_pointer_cast<const Bvh2>(t);
-                              Backend b;
-                              b.name = "bvh2";
-                              b.build_ms = ms;
-                              b.bytes_per_triangle = x->stats().bytes_per_triangle();
-                              b.bytes_per_triangle_with_mesh = with_mesh(x->stats().tracer_bytes());
-                              b.inner_nodes = (long long)x->stats().inner_nodes;
-                              b.max_depth = (long long)x->stats().max_leaf_depth;
-                              b.tracer = x;
-                              out.push_back(std::move(b));
+                              out.push_back(tree_backend("bvh2", ms, x, x->stats(), with_mesh));
                             }});
     } else if (name == "cgal") {
       // Built once, not `repeat` times: it takes 2-4 times the others' build time, and is no
