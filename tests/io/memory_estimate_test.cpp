@@ -155,6 +155,10 @@ TEST(MemoryEstimate, GrowsWithEveryCountAndEveryTree) {
   EXPECT_GT(estimate_job_memory(base, two).resident, e.resident);
   EXPECT_GT(estimate_job_memory(base, with_bvh2).resident, e.resident);
   EXPECT_GT(estimate_job_memory(base, everything).resident, estimate_job_memory(base, two).resident);
+  JobTrees one_embree, two_embree;  // the bench keeps Embree's HIGH and MEDIUM scenes: each counts
+  one_embree.embree = 1, two_embree.embree = 2;
+  EXPECT_GT(estimate_job_memory(base, two_embree).resident, estimate_job_memory(base, one_embree).resident);
+  EXPECT_GT(estimate_job_memory(base, two_embree).virtual_bytes, estimate_job_memory(base, one_embree).virtual_bytes);
   EXPECT_GT(estimate_job_memory(base, {}, 8).virtual_bytes, e.virtual_bytes);  // worker stacks
   JobTrees built, mapped;
   built.writes_mesh = mapped.writes_mesh = false;
