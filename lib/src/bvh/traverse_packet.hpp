@@ -160,7 +160,7 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
         (VF::load(node.lo_z + h) - o_z).store(rel[4] + h);
         (VF::load(node.hi_z + h) - o_z).store(rel[5] + h);
       }
-      unsigned leaves = 0, inner = 0, hit[kChildren] = {};
+      unsigned leaves = 0, inner = 0, ahead = 0, hit[kChildren] = {};
       for (int c = 0; c < kChildren; ++c) {
         if (node.child[c] == kEmptySlot) continue;  // its empty box is never hit anyway
         // box_test lane by lane: the near plane is hi where 1/dir is negative (its sign bit,
@@ -179,10 +179,19 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
         const PF exit = vmin(far_x, vmin(far_y, vmin(far_z, tfar_scaled)));
         hit[c] = cmp_le(entry, exit) & cur_mask;
         if (hit[c]) (node.child[c] & kLeafBit ? leaves : inner) |= 1u << c;
+        if (hit[c] && (cmp_gt(entry, tnear) & hit[c]) == hit[c]) ahead |= 1u << c;
       }
-      // Inner children below, leaves on top in lane order: leaves are tested first, as the
-      // single-ray any-hit loop does (the order changes no answer, only the work).
-      for (; inner; inner &= inner - 1) {
+      // Inner children holding the packet's start (a child is "ahead" when all its rays enter
+      // it after their tnear) at the bottom, the other inner children above them, all leaves on
+      // top in lane order: leaves first, then what lies ahead, as in the single-ray any-hit
+      // loop (which defers the leaves holding the start too: that cost the dining room's
+      // packets 3%). The order changes no answer, only the work.
+      for (unsigned m = inner & ~ahead; m; m &= m - 1) {
+        const int c = std::countr_zero(m);
+        prefetch_node(nodes + node.child[c]);
+        stack[top++] = {node.child[c], 0, hit[c]};
+      }
+      for (inner &= ahead; inner; inner &= inner - 1) {
         const int c = std::countr_zero(inner);
         prefetch_node(nodes + node.child[c]);
         stack[top++] = {node.child[c], 0, hit[c]};

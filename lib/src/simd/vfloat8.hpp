@@ -62,6 +62,12 @@ struct VFloat16<Scalar> {
     for (int i = 0; i < 16; ++i) m |= unsigned(a.v[i] <= b.v[i]) << i;
     return m;
   }
+  /// Bit i set when a[i] > b[i] (false for NaN).
+  friend unsigned cmp_gt(VFloat16 a, VFloat16 b) {
+    unsigned m = 0;
+    for (int i = 0; i < 16; ++i) m |= unsigned(a.v[i] > b.v[i]) << i;
+    return m;
+  }
 };
 
 }  // namespace quadvis::simd

@@ -28,6 +28,9 @@ struct VFloat8<Avx2> {
   friend unsigned cmp_le(VFloat8 a, VFloat8 b) {
     return unsigned(_mm256_movemask_ps(_mm256_cmp_ps(a.m, b.m, _CMP_LE_OQ)));
   }
+  friend unsigned cmp_gt(VFloat8 a, VFloat8 b) {
+    return unsigned(_mm256_movemask_ps(_mm256_cmp_ps(a.m, b.m, _CMP_GT_OQ)));
+  }
 };
 
 template <>
@@ -53,6 +56,10 @@ struct VFloat16<Avx2> {
   friend unsigned cmp_le(VFloat16 a, VFloat16 b) {
     return unsigned(_mm256_movemask_ps(_mm256_cmp_ps(a.lo, b.lo, _CMP_LE_OQ))) |
            unsigned(_mm256_movemask_ps(_mm256_cmp_ps(a.hi, b.hi, _CMP_LE_OQ))) << 8;
+  }
+  friend unsigned cmp_gt(VFloat16 a, VFloat16 b) {
+    return unsigned(_mm256_movemask_ps(_mm256_cmp_ps(a.lo, b.lo, _CMP_GT_OQ))) |
+           unsigned(_mm256_movemask_ps(_mm256_cmp_ps(a.hi, b.hi, _CMP_GT_OQ))) << 8;
   }
 };
 
