@@ -318,64 +318,76 @@ TEST(TraversalCounts, TheAvx2PathCountsItsEightWideNodes) {
   EXPECT_EQ(on_four.any.nodes, 2u);
 }
 
-// Any hit visits the inner children a ray enters from outside before those holding its start
-// (traverse.hpp). Two plates of n×n unit quads, the floor z = 0 and the ceiling z = 8 (its grid
-// shifted by a fraction of a cell, and a cell wider on each side), far enough apart for the
-// SAH to split them at the root (no box holds both): a ray leaving a floor vertex upwards
-// (skipping it) starts inside the floor's boxes and is occluded by the ceiling. Those boxes go
-// to the stack under the ceiling's, and the hit ends the ray before they are popped: its work
-// is exactly that of the same ray started at z = 4, which enters no floor box. The same for
-// rays leaving ceiling vertices downwards. In lane order, whichever plate's subtree comes first
-// would be walked first by one of the two directions.
+// Any hit visits the children a ray enters from outside before those holding its start
+// (traverse.hpp). A ceiling of 14×14 unit quads at z = 8 above a floor at z = 0, far enough
+// apart for the SAH to split them at the root (no box holds both): a ray leaving a floor vertex
+// upwards (skipping it) starts inside the floor's boxes and is occluded by the ceiling. Those
+// boxes go to the stack under the ceiling's, and the hit ends the ray before they are popped:
+// its work is exactly that of the same ray started at z = 4, which enters no floor box.
+// - A floor of 12×12 quads: its boxes are inner nodes. Also rays leaving the ceiling's
+//   vertices downwards (the ceiling's grid is shifted by a fraction of a cell, so no ray meets
+//   an edge): in lane order, whichever plate's subtree comes first would be walked first by
+//   one of the two directions.
+// - A floor of one quad: a leaf beside the ceiling's inner nodes, which a ray visiting leaves
+//   first (whether or not they hold its start) would test first.
 TEST(TraversalCounts, AnyHitVisitsWhatLiesAheadBeforeTheBoxesHoldingTheRaysStart) {
   constexpr unsigned n = 12;
-  std::vector<Vec3f> positions;
-  std::vector<Triangle> triangles;
-  const auto plate = [&](unsigned cells, float x0, float y0, float z) {
-    const auto first = std::uint32_t(positions.size());
-    for (unsigned j = 0; j <= cells; ++j)
-      for (unsigned i = 0; i <= cells; ++i) positions.push_back({x0 + float(i), y0 + float(j), z});
-    for (unsigned j = 0; j < cells; ++j)
-      for (unsigned i = 0; i < cells; ++i) {
-        const std::uint32_t a = first + j * (cells + 1) + i, b = a + 1, c = a + cells + 1, d = c + 1;
-        triangles.push_back({a, b, d});
-        triangles.push_back({a, d, c});
-      }
-    return first;
-  };
-  const std::uint32_t floor = plate(n, 0.0f, 0.0f, 0.0f);
-  const std::uint32_t ceiling = plate(n + 2, -1.3f, -1.6f, 8.0f);
-  const Mesh mesh = test::make_mesh(positions, triangles);
+  for (const unsigned floor_cells : {n, 1u}) {
+    std::vector<Vec3f> positions;
+    std::vector<Triangle> triangles;
+    const auto plate = [&](unsigned cells, float x0, float y0, float z) {
+      const auto first = std::uint32_t(positions.size());
+      for (unsigned j = 0; j <= cells; ++j)
+        for (unsigned i = 0; i <= cells; ++i) positions.push_back({x0 + float(i), y0 + float(j), z});
+      for (unsigned j = 0; j < cells; ++j)
+        for (unsigned i = 0; i < cells; ++i) {
+          const std::uint32_t a = first + j * (cells + 1) + i, b = a + 1, c = a + cells + 1, d = c + 1;
+          triangles.push_back({a, b, d});
+          triangles.push_back({a, d, c});
+        }
+      return first;
+    };
+    const std::uint32_t floor = plate(floor_cells, 0.0f, 0.0f, 0.0f);
+    const std::uint32_t ceiling = plate(n + 2, -1.3f, -1.6f, 8.0f);
+    const Mesh mesh = test::make_mesh(positions, triangles);
 
-  // From each interior vertex of a plate towards the other one, and the same ray from z = 4.
-  std::vector<Ray> from_vertices, from_between;
-  const auto add = [&](std::uint32_t first, unsigned row, float dz) {
-    for (unsigned j = 1; j < n; ++j)
-      for (unsigned i = 1; i < n; ++i) {
-        Ray r;
-        r.skip_vertex = first + j * row + i;
-        r.origin = positions[r.skip_vertex];
-        r.dir = {0, 0, dz};
-        from_vertices.push_back(r);
-        r.skip_vertex = kInvalid;
-        r.origin.z = 4.0f;
-        from_between.push_back(r);
+    // Rays from the vertices (i, j), lo <= i, j <= hi, of a plate (`row` vertices a row)
+    // towards the other one, and the same rays from z = 4.
+    std::vector<Ray> from_vertices, from_between;
+    const auto add = [&](std::uint32_t first, unsigned row, unsigned lo, unsigned hi, float dz) {
+      for (unsigned j = lo; j <= hi; ++j)
+        for (unsigned i = lo; i <= hi; ++i) {
+          Ray r;
+          r.skip_vertex = first + j * row + i;
+          r.origin = positions[r.skip_vertex];
+          r.dir = {0, 0, dz};
+          from_vertices.push_back(r);
+          r.skip_vertex = kInvalid;
+          r.origin.z = 4.0f;
+          from_between.push_back(r);
+        }
+    };
+    if (floor_cells == n) {
+      add(floor, n + 1, 1, n - 1, 1.0f);  // the floor's inner vertices
+      // The ceiling's vertices (i + 1, j + 1) at (i - 0.3, j - 0.6): over the floor's inside.
+      add(ceiling + (n + 3) + 1, n + 3, 1, n - 1, -1.0f);
+    } else {
+      add(floor, 2, 0, 1, 1.0f);  // the quad's four corners
+    }
+    for (Isa isa : available_isas()) {
+      const auto bvh = Qbvh::build(mesh, {}, isa);
+      const std::string scene = "floor of " + std::to_string(floor_cells) + "² quads, " + bvh->name();
+      ASSERT_GT(bvh->stats().inner_nodes, 8u) << scene << ": the ceiling should be a subtree of inner nodes";
+      for (std::size_t k = 0; k < from_vertices.size(); ++k) {
+        const Counted v = count(*bvh, from_vertices[k]), b = count(*bvh, from_between[k]);
+        const std::string what = scene + ", ray " + std::to_string(k);
+        ASSERT_EQ(v.occluded, 1) << what;
+        ASSERT_EQ(b.occluded, 1) << what;
+        EXPECT_EQ(v.any.nodes, b.any.nodes) << what;
+        EXPECT_EQ(v.any.blocks, b.any.blocks) << what;
+        // Closest hit goes near to far: it opens the boxes holding the start first.
+        EXPECT_GT(v.closest.blocks, b.closest.blocks) << what;
       }
-  };
-  add(floor, n + 1, 1.0f);
-  add(ceiling + (n + 3) + 1, n + 3, -1.0f);  // the ceiling's vertices above the floor's inner ones
-  for (Isa isa : available_isas()) {
-    const auto bvh = Qbvh::build(mesh, {}, isa);
-    ASSERT_GT(bvh->stats().inner_nodes, 8u) << bvh->name() << ": the plates should be subtrees of inner nodes";
-    for (std::size_t k = 0; k < from_vertices.size(); ++k) {
-      const Counted v = count(*bvh, from_vertices[k]), b = count(*bvh, from_between[k]);
-      const std::string what = bvh->name() + " ray " + std::to_string(k);
-      ASSERT_EQ(v.occluded, 1) << what;
-      ASSERT_EQ(b.occluded, 1) << what;
-      EXPECT_EQ(v.any.nodes, b.any.nodes) << what;
-      EXPECT_EQ(v.any.blocks, b.any.blocks) << what;
-      // Closest hit goes near to far: it opens the boxes holding the start first.
-      EXPECT_GT(v.closest.blocks, b.closest.blocks) << what;
     }
   }
 }

@@ -324,16 +324,16 @@ struct StackEntry<false> {
 /// The current node stays in a register and the loop descends into one hit child without a
 /// stack round trip; only the others are pushed. Any hit: first the children the ray enters
 /// from outside (entry > tnear), then those holding the ray's start; in each group the leaves
-/// as soon as their box is hit, in lane order, then the inner children in lane order (the
-/// first descended into, the others popping in reverse lane order). An AO ray leaves the
+/// as soon as their box is hit, in lane order, then the inner children in reverse lane order
+/// (the last descended into, the others pushed). An AO ray leaves the
 /// surface the boxes around its origin hold, and what occludes it mostly lies ahead: on the
 /// bench's AO rays (500k, 8-wide loop) this order cut the work (nodes + 1.3 blocks a ray) by
 /// 32% on Sponza, 18% on the living room, 10% on the classroom, 2–7% on the scanned meshes,
-/// 2% on the dining room and the staircase, against lane order; line-of-sight segments' by
+/// 2% on the dining room and the staircase, against visiting by lane alone; line-of-sight by
 /// −2…+3%. Sorting by entry distance does the opposite (the boxes around the origin all tie at
-/// entry 0 and go first): more work on every mesh; farthest entry first saved less (Sponza
-/// 24%) and sent a vertex's rays to different top subtrees (dining room 3% more work, 46%
-/// more cache misses). Closest hit:
+/// entry 0 and go first): more work on every mesh; farthest entry first saved less on most
+/// meshes and sent a vertex's rays to different top subtrees (the dining room: more work, 46%
+/// more L1 misses). Closest hit:
 /// leaves and inner children alike go in entry-distance order, the nearest descended into, so a
 /// near leaf shrinks tfar before farther boxes are opened; popped entries farther than the best
 /// hit are dropped.
@@ -372,10 +372,11 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
       unsigned mask = box_test(br, node, br.tnear, tfar_v, entry);
       if constexpr (AnyHit) {
         // The children the ray enters from outside (entry > tnear) before those holding its
-        // start; in each group the leaves first, in lane order, then the inner children. When
-        // both groups are hit, push the inner children and then the leaves holding the start,
-        // and go on with the others; push their inner children, then their leaves but the
-        // first, and go on with the first (or, without leaves, with the first inner child).
+        // start; in each group the leaves first, in lane order, then the inner children, in
+        // reverse lane order. When both groups are hit, push the inner children and then the
+        // leaves holding the start, and go on with the others: push their inner children, then
+        // their leaves but the first, and go on with the first leaf (without leaves, with the
+        // last inner child).
         const unsigned leaf_lanes = VF::sign_mask(node.child);
         if (mask & (mask - 1)) {
           const unsigned ahead = mask & cmp_gt(entry, br.tnear);
@@ -385,8 +386,8 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
               prefetch_node(nodes + child);
               stack[top++] = Entry::make(child, 0, 0.0f);
             }
-            for (unsigned m = mask & ~ahead & leaf_lanes; m; m &= m - 1) {
-              const int i = std::countr_zero(m);
+            for (unsigned m = mask & ~ahead & leaf_lanes; m; m &= ~(1u << (31 - std::countl_zero(m)))) {
+              const int i = 31 - std::countl_zero(m);
               stack[top++] = Entry::make(node.child[i], node.blocks[i], 0.0f);
             }
             mask = ahead;

@@ -178,8 +178,13 @@ inline void occluded_packet(const QbvhView& bvh, const Ray* rays, const std::uin
         const PF entry = vmax(near_x, vmax(near_y, vmax(near_z, tnear)));
         const PF exit = vmin(far_x, vmin(far_y, vmin(far_z, tfar_scaled)));
         hit[c] = cmp_le(entry, exit) & cur_mask;
-        if (hit[c]) (node.child[c] & kLeafBit ? leaves : inner) |= 1u << c;
-        if (hit[c] && (cmp_gt(entry, tnear) & hit[c]) == hit[c]) ahead |= 1u << c;
+        if (!hit[c]) continue;
+        if (node.child[c] & kLeafBit) {
+          leaves |= 1u << c;
+        } else {
+          inner |= 1u << c;
+          if ((cmp_gt(entry, tnear) & hit[c]) == hit[c]) ahead |= 1u << c;
+        }
       }
       // Inner children holding the packet's start (a child is "ahead" when all its rays enter
       // it after their tnear) at the bottom, the other inner children above them, all leaves on
