@@ -325,8 +325,8 @@ struct StackEntry<false> {
 /// stack round trip; only the others are pushed. Any hit: first the children the ray enters
 /// from outside (entry > tnear), then those holding the ray's start; in each group the leaves
 /// as soon as their box is hit, in lane order, then the inner children in reverse lane order
-/// (the last descended into, the others pushed). An AO ray leaves the
-/// surface the boxes around its origin hold, and what occludes it mostly lies ahead: on the
+/// (the last descended into, the others pushed). An AO ray leaves the surface the boxes around
+/// its origin hold, and what occludes it mostly lies ahead: on the
 /// bench's AO rays (500k, 8-wide loop) this order cut the work (nodes + 1.3 blocks a ray) by
 /// 32% on Sponza, 18% on the living room, 10% on the classroom, 2–7% on the scanned meshes,
 /// 2% on the dining room and the staircase, against visiting by lane alone; line-of-sight by
@@ -381,6 +381,8 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
         if (mask & (mask - 1)) {
           const unsigned ahead = mask & cmp_gt(entry, br.tnear);
           if (ahead && ahead != mask) {
+            // The push loops below, written out again: as lambdas shared by the three cases
+            // they cost 0.4–3.4% more instructions (callgrind, dining room and Sponza).
             for (unsigned m = mask & ~ahead & ~leaf_lanes; m; m &= m - 1) {
               const std::uint32_t child = node.child[std::countr_zero(m)];
               prefetch_node(nodes + child);
