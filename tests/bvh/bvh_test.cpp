@@ -1,6 +1,7 @@
 // The quad-BVH and binary BVH: watertightness, edge cases, tree shape, determinism.
 #include "bvh/build_binned_sah.hpp"
 #include "bvh/primitives.hpp"
+#include "geometry/triangle_watertight.hpp"
 #include "support/brute_force.hpp"
 #include "support/meshes.hpp"
 #include "support/rays.hpp"
@@ -117,6 +118,75 @@ TEST_P(EveryTracer, BadRaysMissWithoutCrashing) {
   std::vector<Hit> hits(bad.size());
   tracer->intersect(bad, hits);
   for (const Hit& h : hits) EXPECT_FALSE(h.hit());
+}
+
+// geometry::traceable and prepare_watertight work on several lanes at once; their answers must
+// be the scalar definitions', bit for bit, whatever value sits in whichever component.
+const float kSpecials[] = {0.0f, -0.0f, 1.0f, -2.5f, std::numeric_limits<float>::denorm_min(),
+                           -std::numeric_limits<float>::max(), std::numeric_limits<float>::max(), kInf, -kInf, kNaN};
+
+/// Component k of a ray: origin x, y, z, dir x, y, z, tnear, tfar.
+float& component(Ray& r, int k) {
+  Vec3f& v = k < 3 ? r.origin : r.dir;
+  switch (k) {
+    case 0: case 3: return v.x;
+    case 1: case 4: return v.y;
+    case 2: case 5: return v.z;
+    case 6: return r.tnear;
+    default: return r.tfar;
+  }
+}
+
+TEST(WatertightRay, TraceableIsTheScalarDefinitionForSpecialValuesInAnyTwoComponents) {
+  const auto finite = [](Vec3f v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
+  const auto reference = [&](const Ray& r) {
+    return finite(r.dir) && (r.dir.x != 0.0f || r.dir.y != 0.0f || r.dir.z != 0.0f) && finite(r.origin) &&
+           !std::isnan(r.tnear) && !std::isnan(r.tfar) && r.tnear <= r.tfar;
+  };
+  std::size_t accepted = 0, refused = 0;
+  // On a zero direction (traceable only when a special value makes it nonzero) and a valid one.
+  for (const Vec3f dir : {Vec3f{0, 0, 0}, Vec3f{0, 1, 0}})
+    for (int k1 = 0; k1 < 8; ++k1)
+      for (int k2 = k1; k2 < 8; ++k2)
+        for (float v1 : kSpecials)
+          for (float v2 : kSpecials) {
+            Ray r = ray({0.5f, 0.25f, -1.0f}, dir, 0.0f, 1.0f);
+            component(r, k1) = v1;
+            component(r, k2) = v2;
+            const bool expected = reference(r);
+            ASSERT_EQ(geometry::traceable(r), expected)
+                << "components " << k1 << ", " << k2 << " = " << v1 << ", " << v2 << " on dir y " << dir.y;
+            (expected ? accepted : refused)++;
+          }
+  EXPECT_GT(accepted, 1000u);
+  EXPECT_GT(refused, 1000u);
+}
+
+TEST(WatertightRay, ShearConstantsAreTheScalarDivisionsForEveryDirectionOfSpecialComponents) {
+  std::size_t checked = 0;
+  for (float x : kSpecials)
+    for (float y : kSpecials)
+      for (float z : kSpecials) {
+        const Ray r = ray({1.0f, -2.0f, 3.0f}, {x, y, z}, 0.125f, 8.0f);
+        const geometry::WatertightRay w = geometry::prepare_watertight(r);
+        ASSERT_EQ(w.valid, geometry::traceable(r));
+        if (!w.valid) continue;
+        const float d[3] = {x, y, z};
+        const float ax = std::fabs(x), ay = std::fabs(y), az = std::fabs(z);
+        const int kz = (ax > ay) ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
+        int kx = (kz + 1) % 3, ky = (kx + 1) % 3;
+        if (d[kz] < 0.0f) std::swap(kx, ky);
+        ASSERT_EQ(w.kz, kz);
+        ASSERT_EQ(w.kx, kx);
+        ASSERT_EQ(w.ky, ky);
+        const float sx = d[kx] / d[kz], sy = d[ky] / d[kz], sz = 1.0f / d[kz];
+        ASSERT_EQ(std::memcmp(&w.sx, &sx, sizeof sx), 0) << x << " " << y << " " << z;
+        ASSERT_EQ(std::memcmp(&w.sy, &sy, sizeof sy), 0) << x << " " << y << " " << z;
+        ASSERT_EQ(std::memcmp(&w.sz, &sz, sizeof sz), 0) << x << " " << y << " " << z;
+        ASSERT_TRUE(w.origin == r.origin && w.tnear == r.tnear && w.tfar == r.tfar);
+        ++checked;
+      }
+  EXPECT_EQ(checked, 7u * 7u * 7u - 2u * 2u * 2u);  // finite components, not all zero
 }
 
 TEST_P(EveryTracer, AxisAlignedRaysThroughVerticesAndEdgesOfAGridAllHit) {

@@ -57,7 +57,10 @@ struct BoxRay {
     ox = VF::broadcast(r.origin.x);
     oy = VF::broadcast(r.origin.y);
     oz = VF::broadcast(r.origin.z);
-    const float inv_x = 1.0f / r.dir.x, inv_y = 1.0f / r.dir.y, inv_z = 1.0f / r.dir.z;
+    // 1/dir in one division (each lane rounded as the scalar one; lane 3 is 1/tfar, unused).
+    alignas(16) float inv[4];
+    _mm_store_ps(inv, _mm_div_ps(_mm_set1_ps(1.0f), _mm_loadu_ps(&r.dir.x)));
+    const float inv_x = inv[0], inv_y = inv[1], inv_z = inv[2];
     ix = VF::broadcast(inv_x);
     iy = VF::broadcast(inv_y);
     iz = VF::broadcast(inv_z);
@@ -99,9 +102,10 @@ struct TraversalRay {
     off_kx = std::size_t(w.kx) * 16;
     off_ky = std::size_t(w.ky) * 16;
     off_kz = std::size_t(w.kz) * 16;
-    wo_x = VF::broadcast(w.origin[w.kx]);
-    wo_y = VF::broadcast(w.origin[w.ky]);
-    wo_z = VF::broadcast(w.origin[w.kz]);
+    const float o[3] = {w.origin.x, w.origin.y, w.origin.z};
+    wo_x = VF::broadcast(o[w.kx]);
+    wo_y = VF::broadcast(o[w.ky]);
+    wo_z = VF::broadcast(o[w.kz]);
     sx = VF::broadcast(w.sx);
     sy = VF::broadcast(w.sy);
     sz = VF::broadcast(w.sz);
@@ -504,7 +508,10 @@ inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
 
 template <class Isa, class Wide = Wide4<Isa>>
 void occluded_batch(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) out[i] = trace<Isa, true, Wide>(bvh, rays[i], nullptr) ? 1 : 0;
+  // The loop inlined into the batch's own (trace stays a call): 1–2% fewer instructions an
+  // any-hit ray (callgrind, the bench's AO rays and segments); inlining trace for closest hit
+  // as well cost it 2–3% more, so intersect_batch and the packets' lone rays call trace.
+  for (std::size_t i = 0; i < n; ++i) out[i] = trace_from_root<Isa, true, Wide>(bvh, rays[i], nullptr) ? 1 : 0;
 }
 
 template <class Isa, class Wide = Wide4<Isa>>

@@ -10,8 +10,12 @@
 #include <quadvis/ray.hpp>
 #include <quadvis/vec3.hpp>
 
+#include <emmintrin.h>
+
 #include <cmath>
+#include <cstddef>
 #include <cstdlib>
+#include <utility>
 
 namespace quadvis::geometry {
 
@@ -30,15 +34,23 @@ struct WatertightRay {
 /// Whether the watertight test traces `ray` (WatertightRay::valid): a finite nonzero direction,
 /// a finite origin, tnear and tfar not NaN and tnear <= tfar.
 [[gnu::always_inline]] inline bool traceable(const Ray& ray) {
-  const Vec3f d = ray.dir;
-  return is_finite(d) && (d.x != 0.0f || d.y != 0.0f || d.z != 0.0f) && is_finite(ray.origin) &&
-         !std::isnan(ray.tnear) && !std::isnan(ray.tfar) && ray.tnear <= ray.tfar;
+  // Lanes 0-2 of (origin, tnear) and (dir, tfar): |x| < inf is false for inf and NaN alike.
+  static_assert(offsetof(Ray, origin) == 0 && offsetof(Ray, tnear) == 12 && offsetof(Ray, dir) == 16 &&
+                offsetof(Ray, tfar) == 28);
+  const __m128 o = _mm_loadu_ps(&ray.origin.x), d = _mm_loadu_ps(&ray.dir.x);
+  const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff)), inf = _mm_set1_ps(INFINITY);
+  const int finite = _mm_movemask_ps(_mm_and_ps(_mm_cmplt_ps(_mm_and_ps(o, abs_mask), inf),
+                                                _mm_cmplt_ps(_mm_and_ps(d, abs_mask), inf)));
+  const int nonzero = _mm_movemask_ps(_mm_cmpneq_ps(d, _mm_setzero_ps()));
+  // tnear <= tfar is false when either is NaN.
+  return (finite & 7) == 7 && (nonzero & 7) != 0 && ray.tnear <= ray.tfar;
 }
 
+/// The ray's constants for the watertight test.
 [[gnu::always_inline]] inline WatertightRay prepare_watertight(const Ray& ray) {
   WatertightRay w;
-  const Vec3f d = ray.dir;
-  const float ax = std::fabs(d.x), ay = std::fabs(d.y), az = std::fabs(d.z);
+  const float d[3] = {ray.dir.x, ray.dir.y, ray.dir.z};
+  const float ax = std::fabs(d[0]), ay = std::fabs(d[1]), az = std::fabs(d[2]);
   w.kz = (ax > ay) ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
   w.kx = (w.kz + 1) % 3;
   w.ky = (w.kx + 1) % 3;
@@ -46,9 +58,12 @@ struct WatertightRay {
   if (d[w.kz] < 0.0f) std::swap(w.kx, w.ky);
   const float dz = d[w.kz];
   w.valid = traceable(ray);  // with a finite direction, dz (its largest component) is 0 only if all are
-  w.sx = d[w.kx] / dz;
-  w.sy = d[w.ky] / dz;
-  w.sz = 1.0f / dz;
+  // d[kx] / dz, d[ky] / dz, 1 / dz in one division (each lane rounded as the scalar one).
+  alignas(16) float s[4];
+  _mm_store_ps(s, _mm_div_ps(_mm_setr_ps(d[w.kx], d[w.ky], 1.0f, 1.0f), _mm_set1_ps(dz)));
+  w.sx = s[0];
+  w.sy = s[1];
+  w.sz = s[2];
   w.origin = ray.origin;
   w.tnear = ray.tnear;
   w.tfar = ray.tfar;
