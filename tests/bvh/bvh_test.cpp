@@ -1,6 +1,7 @@
 // The quad-BVH and binary BVH: watertightness, edge cases, tree shape, determinism.
 #include "bvh/build_binned_sah.hpp"
 #include "bvh/primitives.hpp"
+#include "bvh/traverse.hpp"
 #include "geometry/triangle_watertight.hpp"
 #include "support/brute_force.hpp"
 #include "support/meshes.hpp"
@@ -187,6 +188,29 @@ TEST(WatertightRay, ShearConstantsAreTheScalarDivisionsForEveryDirectionOfSpecia
         ++checked;
       }
   EXPECT_EQ(checked, 7u * 7u * 7u - 2u * 2u * 2u);  // finite components, not all zero
+}
+
+TEST(WatertightRay, BoxTestReciprocalsAreTheScalarDivisionsForEveryDirectionOfSpecialComponents) {
+  // BoxRay divides the three components at once; the packets (traverse_packet.hpp) divide one at
+  // a time, and a ray must get the same boxes either way.
+  std::size_t checked = 0;
+  for (float x : kSpecials)
+    for (float y : kSpecials)
+      for (float z : kSpecials) {
+        const Ray r = ray({1.0f, -2.0f, 3.0f}, {x, y, z}, 0.125f, 8.0f);
+        if (!geometry::traceable(r)) continue;
+        const bvh::BoxRay<simd::VFloat4<simd::Scalar>, bvh::WideNode4> br(r);
+        const simd::VFloat4<simd::Scalar> got[] = {br.ix, br.iy, br.iz, br.fx, br.fy, br.fz};
+        const float d[3] = {x, y, z};
+        for (int k = 0; k < 6; ++k) {
+          const float inv = 1.0f / d[k % 3];
+          const float want = k < 3 ? inv : inv * bvh::kRobustFarScale;
+          for (int lane = 0; lane < 4; ++lane)
+            ASSERT_EQ(std::memcmp(&got[k].v[lane], &want, sizeof want), 0) << x << " " << y << " " << z << " k " << k;
+        }
+        ++checked;
+      }
+  EXPECT_EQ(checked, 7u * 7u * 7u - 2u * 2u * 2u);
 }
 
 TEST_P(EveryTracer, AxisAlignedRaysThroughVerticesAndEdgesOfAGridAllHit) {

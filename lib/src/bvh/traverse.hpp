@@ -13,6 +13,8 @@
 #include "simd/vfloat4.hpp"
 #include "simd/vfloat8.hpp"
 
+#include <emmintrin.h>
+
 #include <bit>
 #include <cstddef>
 #include <cmath>
@@ -58,6 +60,7 @@ struct BoxRay {
     oy = VF::broadcast(r.origin.y);
     oz = VF::broadcast(r.origin.z);
     // 1/dir in one division (each lane rounded as the scalar one; lane 3 is 1/tfar, unused).
+    static_assert(offsetof(Ray, dir) + 16 == offsetof(Ray, tfar) + 4, "dir and tfar: one 16-byte load");
     alignas(16) float inv[4];
     _mm_store_ps(inv, _mm_div_ps(_mm_set1_ps(1.0f), _mm_loadu_ps(&r.dir.x)));
     const float inv_x = inv[0], inv_y = inv[1], inv_z = inv[2];
@@ -488,9 +491,9 @@ template <class Isa, bool AnyHit, class Counters = NoCounters, class Wide = Wide
   }
 }
 
-/// One ray from the root of Wide's nodes; `counters` as in trace_from. trace is what the timed
-/// kernels call: its signature has no counters argument, so not even a null pointer is passed
-/// per ray.
+/// One ray from the root of Wide's nodes; `counters` as in trace_from (NoCounters: the null
+/// default is a compile-time constant, nothing is passed per ray). occluded_batch inlines it;
+/// trace is the out-of-line call of intersect_batch and of the packets' lone rays.
 template <class Isa, bool AnyHit, class Wide = Wide4<Isa>, class Counters = NoCounters>
 [[gnu::always_inline]] inline bool trace_from_root(const QbvhView& bvh, const Ray& ray, Hit* best,
                                                    Counters* counters = nullptr) {
@@ -508,9 +511,9 @@ inline bool trace(const QbvhView& bvh, const Ray& ray, Hit* best) {
 
 template <class Isa, class Wide = Wide4<Isa>>
 void occluded_batch(const QbvhView& bvh, const Ray* rays, std::uint8_t* out, std::size_t n) {
-  // The loop inlined into the batch's own (trace stays a call): 1–2% fewer instructions an
-  // any-hit ray (callgrind, the bench's AO rays and segments); inlining trace for closest hit
-  // as well cost it 2–3% more, so intersect_batch and the packets' lone rays call trace.
+  // trace_from_root inlined into this loop: 1–2% fewer instructions per any-hit ray (callgrind,
+  // the bench's AO rays and segments). Inlining trace everywhere cost closest hit 2–3% more, so
+  // intersect_batch calls trace; so do the packets' lone rays (not measured inlined).
   for (std::size_t i = 0; i < n; ++i) out[i] = trace_from_root<Isa, true, Wide>(bvh, rays[i], nullptr) ? 1 : 0;
 }
 
