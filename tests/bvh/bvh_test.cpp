@@ -163,54 +163,61 @@ TEST(WatertightRay, TraceableIsTheScalarDefinitionForSpecialValuesInAnyTwoCompon
   EXPECT_GT(refused, 1000u);
 }
 
-TEST(WatertightRay, ShearConstantsAreTheScalarDivisionsForEveryDirectionOfSpecialComponents) {
-  std::size_t checked = 0;
+/// f(ray) for a ray of each of the 1000 directions whose components are special values, until an
+/// assertion in f fails.
+template <class F>
+void for_each_special_direction(F f) {
   for (float x : kSpecials)
     for (float y : kSpecials)
       for (float z : kSpecials) {
-        const Ray r = ray({1.0f, -2.0f, 3.0f}, {x, y, z}, 0.125f, 8.0f);
-        const geometry::WatertightRay w = geometry::prepare_watertight(r);
-        ASSERT_EQ(w.valid, geometry::traceable(r));
-        if (!w.valid) continue;
-        const float d[3] = {x, y, z};
-        const float ax = std::fabs(x), ay = std::fabs(y), az = std::fabs(z);
-        const int kz = (ax > ay) ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
-        int kx = (kz + 1) % 3, ky = (kx + 1) % 3;
-        if (d[kz] < 0.0f) std::swap(kx, ky);
-        ASSERT_EQ(w.kz, kz);
-        ASSERT_EQ(w.kx, kx);
-        ASSERT_EQ(w.ky, ky);
-        const float sx = d[kx] / d[kz], sy = d[ky] / d[kz], sz = 1.0f / d[kz];
-        ASSERT_EQ(std::memcmp(&w.sx, &sx, sizeof sx), 0) << x << " " << y << " " << z;
-        ASSERT_EQ(std::memcmp(&w.sy, &sy, sizeof sy), 0) << x << " " << y << " " << z;
-        ASSERT_EQ(std::memcmp(&w.sz, &sz, sizeof sz), 0) << x << " " << y << " " << z;
-        ASSERT_TRUE(w.origin == r.origin && w.tnear == r.tnear && w.tfar == r.tfar);
-        ++checked;
+        f(ray({1.0f, -2.0f, 3.0f}, {x, y, z}, 0.125f, 8.0f));
+        if (::testing::Test::HasFatalFailure()) return;
       }
-  EXPECT_EQ(checked, 7u * 7u * 7u - 2u * 2u * 2u);  // finite components, not all zero
+}
+constexpr std::size_t kTraceableSpecialDirections = 7 * 7 * 7 - 2 * 2 * 2;  // finite components, not all zero
+
+TEST(WatertightRay, ShearConstantsAreTheScalarDivisionsForEveryDirectionOfSpecialComponents) {
+  std::size_t checked = 0;
+  for_each_special_direction([&](const Ray& r) {
+    const geometry::WatertightRay w = geometry::prepare_watertight(r);
+    ASSERT_EQ(w.valid, geometry::traceable(r));
+    if (!w.valid) return;
+    const float d[3] = {r.dir.x, r.dir.y, r.dir.z};
+    const float ax = std::fabs(d[0]), ay = std::fabs(d[1]), az = std::fabs(d[2]);
+    const int kz = (ax > ay) ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
+    int kx = (kz + 1) % 3, ky = (kx + 1) % 3;
+    if (d[kz] < 0.0f) std::swap(kx, ky);
+    ASSERT_EQ(w.kz, kz);
+    ASSERT_EQ(w.kx, kx);
+    ASSERT_EQ(w.ky, ky);
+    const float sx = d[kx] / d[kz], sy = d[ky] / d[kz], sz = 1.0f / d[kz];
+    ASSERT_EQ(std::memcmp(&w.sx, &sx, sizeof sx), 0) << d[0] << " " << d[1] << " " << d[2];
+    ASSERT_EQ(std::memcmp(&w.sy, &sy, sizeof sy), 0) << d[0] << " " << d[1] << " " << d[2];
+    ASSERT_EQ(std::memcmp(&w.sz, &sz, sizeof sz), 0) << d[0] << " " << d[1] << " " << d[2];
+    ASSERT_TRUE(w.origin == r.origin && w.tnear == r.tnear && w.tfar == r.tfar);
+    ++checked;
+  });
+  EXPECT_EQ(checked, kTraceableSpecialDirections);
 }
 
 TEST(WatertightRay, BoxTestReciprocalsAreTheScalarDivisionsForEveryDirectionOfSpecialComponents) {
   // BoxRay divides the three components at once; the packets (traverse_packet.hpp) divide one at
   // a time, and a ray must get the same boxes either way.
   std::size_t checked = 0;
-  for (float x : kSpecials)
-    for (float y : kSpecials)
-      for (float z : kSpecials) {
-        const Ray r = ray({1.0f, -2.0f, 3.0f}, {x, y, z}, 0.125f, 8.0f);
-        if (!geometry::traceable(r)) continue;
-        const bvh::BoxRay<simd::VFloat4<simd::Scalar>, bvh::WideNode4> br(r);
-        const simd::VFloat4<simd::Scalar> got[] = {br.ix, br.iy, br.iz, br.fx, br.fy, br.fz};
-        const float d[3] = {x, y, z};
-        for (int k = 0; k < 6; ++k) {
-          const float inv = 1.0f / d[k % 3];
-          const float want = k < 3 ? inv : inv * bvh::kRobustFarScale;
-          for (int lane = 0; lane < 4; ++lane)
-            ASSERT_EQ(std::memcmp(&got[k].v[lane], &want, sizeof want), 0) << x << " " << y << " " << z << " k " << k;
-        }
-        ++checked;
-      }
-  EXPECT_EQ(checked, 7u * 7u * 7u - 2u * 2u * 2u);
+  for_each_special_direction([&](const Ray& r) {
+    if (!geometry::traceable(r)) return;
+    const bvh::BoxRay<simd::VFloat4<simd::Scalar>, bvh::WideNode4> br(r);
+    const simd::VFloat4<simd::Scalar> got[] = {br.ix, br.iy, br.iz, br.fx, br.fy, br.fz};
+    const float d[3] = {r.dir.x, r.dir.y, r.dir.z};
+    for (int k = 0; k < 6; ++k) {
+      const float inv = 1.0f / d[k % 3];
+      const float want = k < 3 ? inv : inv * bvh::kRobustFarScale;
+      for (int lane = 0; lane < 4; ++lane)
+        ASSERT_EQ(std::memcmp(&got[k].v[lane], &want, sizeof want), 0) << d[0] << " " << d[1] << " " << d[2] << " k " << k;
+    }
+    ++checked;
+  });
+  EXPECT_EQ(checked, kTraceableSpecialDirections);
 }
 
 TEST_P(EveryTracer, AxisAlignedRaysThroughVerticesAndEdgesOfAGridAllHit) {
