@@ -33,8 +33,9 @@ u64 with_overhead(double bytes) { return u64(bytes * 1.10) + (u64(8) << 20); }
 /// binary tree's node count at most 0.6 T (leaves hold up to 4 triangles, 3.7–3.8 on average):
 ///   gather_primitives: boxes 24 + centroids 12 + triangle ids 4 (reserved) = 40, counted as 44
 ///   build_binned_sah:  the 48-byte primitive records it partitions (freed before flattening), the
-///                      subtrees' nodes (0.6 × 32 B, in the arena's chunks; counted as 0.6 × 64 =
-///                      38.4, what the BuildNode tree once took), prim_index 4,
+///                      subtrees' nodes (0.50-0.54 × 32 B, in arena chunks of 0.625 × 32 = 20 B
+///                      reserved; counted as 0.6 × 64 = 38.4, what the BuildNode tree once took),
+///                      prim_index 4,
 ///                      then the flattened nodes 0.6 × 32 = 19.2 (reserved: 2 T × 32 = 64)
 ///   collapse_to_wide:  the tree kept, ≤ 62 (58.5–60 measured: 128-byte nodes, 160-byte blocks of
 ///                      4 triangles; reserved: nodes/3 × 128 + T/3 × 160 ≈ 79)

@@ -451,6 +451,27 @@ TEST(BinnedSah, EveryNodeOfASmallRangeWithTiedCentroidsIsItsCheapestSplit) {
   EXPECT_GT(leaves, 10);
 }
 
+TEST(BinnedSah, SubtreesFitTheNodesTheyReserve) {
+  // The subtrees built on one thread reserve their nodes in the arena first; one that outgrows
+  // its reservation leaves it unused there. With the leaves' lower bound as the reservation
+  // (m / 2 nodes for m primitives at packing 4, where trees have 0.50-0.54 m) nearly every one
+  // did: the arena held 2.0-4.0 times the nodes it was for on these meshes (3.8 on the dining
+  // room: 16.5 MiB), which also pushed the freed-mapping cache past its limit in repeated
+  // builds. Now 5/8 m: at most 1.25 times what a tree of m / 2 nodes needs, and the chunks'
+  // rounding. The quad-BVH's options, on 117k-328k triangles (many subtrees), regular and
+  // scattered.
+  const std::vector<Mesh> meshes = {scenes::open_box(130), scenes::subdivide(scenes::city_block(6, 10.0f, 60), 1), scenes::subdivide(scenes::icosphere(5), 2),
+                                    test::random_soup(150'000, 11)};
+  for (const Mesh& mesh : meshes) {
+    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    ASSERT_GE(p.boxes.size(), 100'000u);
+    const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, BuildOptions{}, 4);
+    const double nodes = double(b.nodes.size() * sizeof(BinaryNode));
+    EXPECT_GT(double(b.scratch_bytes), nodes) << p.boxes.size() << " triangles";
+    EXPECT_LT(double(b.scratch_bytes), 1.35 * nodes) << p.boxes.size() << " triangles, " << b.nodes.size() << " nodes";
+  }
+}
+
 TEST(BinnedSah, SahNoWorseThanTheFullBinnedReferenceBuild) {
   // The quad-BVH's SAH (what `quadvis info` prints) from this builder against the previous one,
   // on curved, scattered and architectural geometry: never worse (today 0.3 to 2.3 % better).

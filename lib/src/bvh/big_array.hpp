@@ -17,6 +17,7 @@
 #include <memory_resource>
 #include <mutex>
 #include <new>
+#include <utility>
 #include <vector>
 
 #if defined(__linux__) && !defined(__SANITIZE_ADDRESS__)
@@ -94,7 +95,13 @@ inline void free_big(void* p, std::size_t bytes) noexcept {
   std::free(p);
 }
 
-/// A std::allocator that takes its memory from allocate_big, aligned for T.
+/// A std::allocator that takes its memory from allocate_big, aligned for T. Elements made without
+/// a value (resize(n), emplace_back()) are default-initialized, not value-initialized: a type
+/// without a constructor of its own (the nodes, the blocks, indices) is left as the memory was,
+/// for whoever fills it next — every such array here is written in full after it is sized, and
+/// zeroing it first cost a serial pass over the 10.9 MB of the dining room's blocks, a 128-byte
+/// store for every node the collapse starts, and the cache misses of both (1.4 ms of the
+/// collapse's 6.1 there). Types with default member initializers (Aabb, Vec3f) still get them.
 template <class T>
 struct BigAllocator {
   using value_type = T;
@@ -106,6 +113,10 @@ struct BigAllocator {
     return static_cast<T*>(allocate_big(n * sizeof(T), alignof(T)));
   }
   void deallocate(T* p, std::size_t n) noexcept { free_big(p, n * sizeof(T)); }
+  template <class U>
+  void construct(U* p) noexcept(noexcept(::new (static_cast<void*>(p)) U)) { ::new (static_cast<void*>(p)) U; }
+  template <class U, class... A>
+  void construct(U* p, A&&... a) { ::new (static_cast<void*>(p)) U(std::forward<A>(a)...); }
   template <class U>
   bool operator==(const BigAllocator<U>&) const noexcept { return true; }
 };
@@ -125,6 +136,14 @@ public:
   BigArena& operator=(const BigArena&) = delete;
   ~BigArena() override {
     for (const Chunk& c : chunks_) free_big(c.data, c.bytes);
+  }
+
+  /// The chunks' bytes so far.
+  std::size_t bytes() const {
+    const std::lock_guard lock(mutex_);
+    std::size_t total = 0;
+    for (const Chunk& c : chunks_) total += c.bytes;
+    return total;
   }
 
 private:
@@ -147,7 +166,7 @@ private:
   void do_deallocate(void*, std::size_t, std::size_t) override {}
   bool do_is_equal(const std::pmr::memory_resource& other) const noexcept override { return this == &other; }
 
-  std::mutex mutex_;
+  mutable std::mutex mutex_;
   std::size_t chunk_bytes_;
   std::vector<Chunk> chunks_;
   std::size_t size_ = 0, used_ = 0;  ///< of the newest chunk

@@ -158,6 +158,18 @@ struct BinMapping4 {
   }
 };
 
+/// The nodes a serially built subtree of m primitives reserves. Its leaves' fewest nodes,
+/// 2 m / min(max_leaf, packing), are only a lower bound — a tree of L leaves has 2 L - 1 nodes,
+/// and not every leaf is full: 0.52-0.54 m nodes at packing 4 on every mesh we have, where the
+/// bound is m / 2 — so an eighth of m more, up to the most m primitives can need (2 m - 1). A
+/// subtree that needs more still grows; its first reservation then lies unused in the arena (as
+/// nearly every one did when the lower bound was the reservation: 16.5 MiB of arena chunks for
+/// the dining room's 4.4 MiB of nodes).
+std::size_t subtree_reserve(std::size_t m, unsigned max_leaf, unsigned packing) {
+  const std::size_t per_leaf = std::max(1u, std::min(max_leaf, packing));
+  return std::min(2 * m, 2 * m / per_leaf + m / 8 + 1);
+}
+
 struct Context {
   std::span<PrimRef> prims;
   unsigned max_leaf;
@@ -692,7 +704,7 @@ std::unique_ptr<BuildNode> build_range(const Context& ctx, std::uint32_t begin, 
   node->end = end;
   node->bounds = range.boxes;
   if (end - begin < kParallelSubtree) {
-    node->subtree.reserve(2 * (end - begin) / std::max(1u, std::min(ctx.max_leaf, ctx.packing)) + 1);
+    node->subtree.reserve(subtree_reserve(end - begin, ctx.max_leaf, ctx.packing));
     build_serial(ctx, begin, end, depth, range, node->subtree);
     return node;
   }
@@ -759,10 +771,11 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
     }
   });
   const int shift = std::has_single_bit(leaf_packing) ? std::countr_zero(leaf_packing) : -1;
-  // Chunks of about what the subtrees reserve in all (build_range: 2 (end - begin) / k + 1
-  // nodes each; a subtree that does not fit starts another chunk), at most 8 MiB.
-  const std::size_t per_leaf = std::max(1u, std::min(options.max_leaf_size, leaf_packing));
-  const std::size_t reserved = 2 * n / per_leaf + 2 * (n / kParallelSubtree) + 1;
+  // Chunks of about what the subtrees reserve in all (subtree_reserve of each, with a node
+  // more per subtree for the rounding; a subtree that does not fit starts another chunk), at
+  // most 8 MiB.
+  const std::size_t reserved =
+      subtree_reserve(n, options.max_leaf_size, leaf_packing) + 2 * (n / kParallelSubtree) + 1;
   BigArena arena(std::min(4 * kHugePage, reserved * sizeof(BinaryNode)));
   Context ctx{{refs.data, n}, options.max_leaf_size, options.bins, leaf_packing, shift, {}, &arena};
   for (std::uint32_t k = 0; k <= kFineBinning; ++k) ctx.small_tests[k] = ctx.groups(k);
@@ -774,6 +787,7 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
     for (std::size_t i = r.begin(); i < r.end(); ++i) bvh.prim_index[i] = refs[i].id;
   });
   refs.release();
+  bvh.scratch_bytes = arena.bytes();
   bvh.nodes.reserve(node_count(*root));
   flatten(*root, bvh.nodes);
   return bvh;

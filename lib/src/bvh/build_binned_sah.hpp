@@ -12,6 +12,7 @@
 #include <quadvis/bvh.hpp>
 #include <quadvis/vec3.hpp>
 
+#include <cstddef>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -31,6 +32,7 @@ static_assert(sizeof(BinaryNode) == 32);
 struct BinaryBvh {
   BigVector<BinaryNode> nodes;             ///< depth-first order; nodes[0] is the root
   BigVector<std::uint32_t> prim_index;     ///< leaf order → input primitive
+  std::size_t scratch_bytes = 0;           ///< the arena the subtrees were built in (freed), for tests
 };
 
 /// Builds over primitives i with boxes[i], centroids[i]. Leaves hold at most
