@@ -609,8 +609,8 @@ TEST(BinnedSah, SameTreeForOneAndManyThreadsWithParallelBinningAtTheRoot) {
 }
 
 TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOneLane) {
-  // The leaves' blocks are packed in parallel into places the serial walk fixed: the arrays
-  // must not depend on the thread count, and each triangle must sit in the blocks once (lanes
+  // The leaves' blocks are packed on any thread, while the serial walk goes on, into places the
+  // walk fixed: the arrays must not depend on the thread count, and each triangle must sit in the blocks once (lanes
   // past a leaf's count repeat its block's first triangle, so count distinct ids per block).
   // (40,000 triangles: a binary tree of more than 16k nodes, whose levels for the depth limit are
   // computed in parallel.)

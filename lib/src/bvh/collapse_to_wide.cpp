@@ -1,8 +1,7 @@
 #include "bvh/collapse_to_wide.hpp"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 
@@ -34,21 +33,32 @@ struct Shallow {
 constexpr Shallow kLeafShallow{{1, 1, 1}};
 constexpr std::size_t kParallelShallow = std::size_t(1) << 14;
 
-/// shallow[k] for the nodes of the subtree of node i, which spans nodes [i, end) (depth first).
-void compute_shallow(const BinaryBvh& bvh, std::size_t i, std::size_t end, Shallow* shallow) {
+/// Tri4 blocks a leaf of `count` triangles takes.
+constexpr std::uint32_t blocks_of(std::uint32_t count) { return (count + 3) / 4; }
+
+/// shallow[k] for the nodes of the subtree of node i, which spans nodes [i, end) (depth first);
+/// returns the blocks its leaves take.
+std::size_t compute_shallow(const BinaryBvh& bvh, std::size_t i, std::size_t end, Shallow* shallow) {
   const BinaryNode& n = bvh.nodes[i];
   if (end - i < kParallelShallow || n.leaf()) {
     // Children come after their parent: walk the range backwards.
+    std::size_t blocks = 0;
     for (std::size_t k = end; k-- > i;) {
       const BinaryNode& m = bvh.nodes[k];
       shallow[k] = m.leaf() ? kLeafShallow : shallow_of(shallow[k + 1], shallow[m.index]);
+      blocks += m.leaf() ? blocks_of(m.count) : 0;
     }
-    return;
+    return blocks;
   }
-  tbb::parallel_invoke([&] { compute_shallow(bvh, i + 1, n.index, shallow); },
-                       [&] { compute_shallow(bvh, n.index, end, shallow); });
+  std::size_t left = 0, right = 0;
+  tbb::parallel_invoke([&] { left = compute_shallow(bvh, i + 1, n.index, shallow); },
+                       [&] { right = compute_shallow(bvh, n.index, end, shallow); });
   shallow[i] = shallow_of(shallow[i + 1], shallow[n.index]);
+  return left + right;
 }
+
+/// Leaves handed to one packing task.
+constexpr std::size_t kPackBatch = 256;
 
 struct Collapser {
   const BinaryBvh& bvh;
@@ -57,9 +67,15 @@ struct Collapser {
   std::span<const std::uint32_t> prim_triangle;
   WideBvh4& out;
 
-  /// Leaves in the order their blocks were numbered: (binary node, first block).
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> leaves;
+  /// Leaves in the order their blocks were numbered: (binary node, first block); reserved for
+  /// every leaf of the binary tree, so that the packing tasks can read it while it grows.
+  using Leaf = std::pair<std::uint32_t, std::uint32_t>;
+  std::vector<Leaf> leaves;
   std::uint32_t block_count = 0;
+  /// The packing of the leaves numbered so far, kPackBatch at a time, on the other threads
+  /// while this one walks on (out.blocks is sized before the walk).
+  tbb::task_group packing;
+  std::size_t packed = 0;  ///< leaves handed to `packing`
 
   std::vector<Shallow> shallow;
   /// No leaf of the wide tree deeper than this (root = 0; see collapse_to_wide.hpp).
@@ -69,30 +85,59 @@ struct Collapser {
   /// still be collapsed within the depth limit.
   bool within_limit(std::uint32_t k, int depth) const { return depth + shallow[k].with[0] <= depth_limit; }
 
-  /// Numbers the leaf's blocks; they are packed later, in parallel (pack_leaf).
+  /// Numbers the leaf's blocks; they are packed by a task of `packing` (pack_leaves).
   std::uint32_t reserve_leaf(std::uint32_t binary_index) {
     const std::uint32_t first = block_count;
     leaves.push_back({binary_index, first});
-    block_count += (bvh.nodes[binary_index].count + 3) / 4;
+    block_count += blocks_of(bvh.nodes[binary_index].count);
+    if (leaves.size() - packed == kPackBatch) pack_numbered();
     return first;
   }
 
-  void pack_leaf(const BinaryNode& leaf, Tri4* blocks) const {
-    for (std::uint32_t k = 0; k < leaf.count; k += 4) {
-      Tri4 block{};
+  /// Hands the leaves numbered since the last call to a packing task (which reads them through
+  /// a pointer taken here: the vector itself goes on growing, never reallocated).
+  void pack_numbered() {
+    const Leaf* first = leaves.data() + packed;
+    const std::size_t count = leaves.size() - packed;
+    packed = leaves.size();
+    if (count > 0) packing.run([this, first, count] { pack_leaves(first, count); });
+  }
+
+  /// Packs the blocks of `count` leaves (at most kPackBatch, numbered one after another, so
+  /// their blocks are too) in two passes: every slot's triangle first, then the triangles'
+  /// corners. A slot's triangle is three dependent loads away (the leaf, prim_index,
+  /// prim_triangle) and its corners two more (the triangle, the positions), most of them cache
+  /// misses (the packing is 2.5 ms of the dining room's collapse on one thread, the walk 1.3).
+  /// Alone on one thread the two passes are no faster than one; on the other thread beside the
+  /// walk they are: the walk and the packing together 2.5-2.7 ms with one pass, 1.9-2.0 with two
+  /// (a driver outside the tree, three alternating runs).
+  void pack_leaves(const Leaf* leaf_list, std::size_t count) const {
+    // At most 4 blocks (16 slots) a leaf: build_binned_sah's leaves hold at most 16 triangles.
+    std::uint32_t tri[kPackBatch * 16];
+    std::uint32_t slots = 0;
+    for (std::size_t i = 0; i < count; ++i) {
+      const BinaryNode& leaf = bvh.nodes[leaf_list[i].first];
+      for (std::uint32_t k = 0; k < leaf.count; k += 4)
+        for (std::uint32_t lane = 0; lane < 4; ++lane) {
+          // Unused lanes repeat the block's first triangle (see Tri4).
+          const std::uint32_t slot = k + (k + lane < leaf.count ? lane : 0);
+          tri[slots++] = prim_triangle[bvh.prim_index[leaf.index + slot]];
+        }
+    }
+    Tri4* blocks = out.blocks.data() + leaf_list[0].second;
+    for (std::uint32_t b = 0; b < slots / 4; ++b) {
+      Tri4 block;  // every field written below
       for (int lane = 0; lane < 4; ++lane) {
-        // Unused lanes repeat the block's first triangle (see Tri4).
-        const std::uint32_t slot = k + (k + lane < leaf.count ? lane : 0);
-        const std::uint32_t tri = prim_triangle[bvh.prim_index[leaf.index + slot]];
-        const Triangle& t = triangles[tri];
+        const std::uint32_t id = tri[4 * b + lane];
+        const Triangle& t = triangles[id];
         for (int axis = 0; axis < 3; ++axis) {
           block.a[axis][lane] = positions[t[0]][axis];
           block.b[axis][lane] = positions[t[1]][axis];
           block.c[axis][lane] = positions[t[2]][axis];
         }
-        block.id[lane] = tri;
+        block.id[lane] = id;
       }
-      blocks[k / 4] = block;
+      blocks[b] = block;
     }
   }
 
@@ -141,7 +186,7 @@ struct Collapser {
       node.hi_z[i] = c.bounds.hi.z;
       if (c.leaf()) {
         node.child[i] = kLeafBit | reserve_leaf(kids[i]);
-        node.blocks[i] = std::uint8_t((c.count + 3) / 4);
+        node.blocks[i] = std::uint8_t(blocks_of(c.count));
       } else {
         node.child[i] = collapse(kids[i], depth + 1);
       }
@@ -158,20 +203,22 @@ WideBvh4 collapse_to_wide(const BinaryBvh& bvh, std::span<const Vec3f> positions
   WideBvh4 out;
   if (bvh.nodes.empty()) return out;
   out.nodes.reserve(bvh.nodes.size() / 3 + 1);
-  Collapser c{bvh, positions, triangles, prim_triangle, out, {}, 0, {}, 0};
-  c.leaves.reserve(bvh.nodes.size() / 2 + 1);
+  Collapser c{bvh, positions, triangles, prim_triangle, out, {}, 0, {}, 0, {}, 0};
+  c.leaves.reserve(bvh.nodes.size() / 2 + 1);  // a binary tree of N nodes has (N + 1) / 2 leaves
   c.shallow.resize(bvh.nodes.size());
-  compute_shallow(bvh, 0, bvh.nodes.size(), c.shallow.data());
+  out.blocks.resize(compute_shallow(bvh, 0, bvh.nodes.size(), c.shallow.data()));
   // The root's wide node has shallow[0].with[0] - 1 levels at the fewest.
   c.depth_limit = int(c.shallow[0].with[0]) - 1 + kDepthSlack;
-  c.collapse(0, 0);
-  // The blocks' places are fixed by the serial walk above, so packing them in parallel gives
-  // the same arrays for any thread count.
-  out.blocks.resize(c.block_count);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, c.leaves.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i < r.end(); ++i)
-      c.pack_leaf(bvh.nodes[c.leaves[i].first], out.blocks.data() + c.leaves[i].second);
-  });
+  // The blocks' places are fixed by the serial walk, so packing them on any thread, while it
+  // goes on, gives the same arrays for any thread count.
+  try {
+    c.collapse(0, 0);
+  } catch (...) {
+    c.packing.wait();  // no task may outlive the arrays it writes
+    throw;
+  }
+  c.pack_numbered();
+  c.packing.wait();
   return out;
 }
 
