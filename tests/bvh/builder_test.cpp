@@ -457,11 +457,12 @@ TEST(BinnedSah, SubtreesFitTheNodesTheyReserve) {
   // (m / 2 nodes for m primitives at packing 4, where trees have 0.50-0.54 m) nearly every one
   // did: the arena held 2.0-4.0 times the nodes it was for on these meshes (3.8 on the dining
   // room: 16.5 MiB), which also pushed the freed-mapping cache past its limit in repeated
-  // builds. Now 5/8 m: at most 1.25 times what a tree of m / 2 nodes needs, and the chunks'
-  // rounding. The quad-BVH's options, on 117k-328k triangles (many subtrees), regular and
-  // scattered.
-  const std::vector<Mesh> meshes = {scenes::open_box(130), scenes::subdivide(scenes::city_block(6, 10.0f, 60), 1), scenes::subdivide(scenes::icosphere(5), 2),
-                                    test::random_soup(150'000, 11)};
+  // builds. Now 5/8 m: 1.25 times what a tree of m / 2 nodes needs, and the chunk's rounding —
+  // so this checks that no subtree outgrew its reservation on these meshes (one that did would
+  // start a second chunk: about twice the bytes). The quad-BVH's options, on 117k-328k triangles
+  // (many subtrees, one chunk), regular and scattered.
+  const std::vector<Mesh> meshes = {scenes::open_box(130), scenes::subdivide(scenes::city_block(6, 10.0f, 60), 1),
+                                    scenes::subdivide(scenes::icosphere(5), 2), test::random_soup(150'000, 11)};
   for (const Mesh& mesh : meshes) {
     const bvh::Primitives p = bvh::gather_primitives(mesh);
     ASSERT_GE(p.boxes.size(), 100'000u);
@@ -608,10 +609,37 @@ TEST(BinnedSah, SameTreeForOneAndManyThreadsWithParallelBinningAtTheRoot) {
   }
 }
 
+TEST(CollapseToWide, RefusesATreeWhosePackingWouldOverrunItsArrays) {
+  // The blocks are sized before the walk and packed by other threads while it goes on, each
+  // leaf's slots through a fixed array: a tree build_binned_sah cannot make — a leaf of more than
+  // kMaxLeafSize primitives, a leaf reached twice so that its blocks outnumber the tree's — is
+  // refused before anything is packed out of bounds.
+  constexpr unsigned kMaxLeafSize = bvh::kMaxLeafSize;
+  const Mesh mesh = test::random_soup(kMaxLeafSize + 1, 3);
+  std::vector<std::uint32_t> prim_triangle(mesh.triangles.size());
+  std::iota(prim_triangle.begin(), prim_triangle.end(), 0u);
+  const auto tree = [&](std::uint32_t root_right, std::uint32_t left_count) {
+    BinaryBvh b;
+    b.prim_index.resize(mesh.triangles.size());
+    std::iota(b.prim_index.begin(), b.prim_index.end(), 0u);
+    const Aabb box{{0, 0, 0}, {1, 1, 1}};
+    b.nodes.push_back({box, root_right, 0});
+    b.nodes.push_back({box, 0, left_count});
+    b.nodes.push_back({box, left_count, 1});
+    return b;
+  };
+  EXPECT_NO_THROW(bvh::collapse_to_wide(tree(2, 5), mesh.positions, mesh.triangles, prim_triangle));
+  EXPECT_THROW(bvh::collapse_to_wide(tree(2, kMaxLeafSize + 1), mesh.positions, mesh.triangles, prim_triangle),
+               std::logic_error);
+  // The root's two children both the 5-triangle leaf: 2 + 2 blocks where the tree has 2 + 1.
+  EXPECT_THROW(bvh::collapse_to_wide(tree(1, 5), mesh.positions, mesh.triangles, prim_triangle), std::logic_error);
+}
+
 TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOneLane) {
-  // The leaves' blocks are packed on any thread, while the serial walk goes on, into places the
-  // walk fixed: the arrays must not depend on the thread count, and each triangle must sit in the blocks once (lanes
-  // past a leaf's count repeat its block's first triangle, so count distinct ids per block).
+  // The leaves' blocks are packed on any thread, while the serial walk goes on, into places
+  // the walk fixed: the arrays must not depend on the thread count, and each triangle must sit
+  // in the blocks once (lanes past a leaf's count repeat its block's first triangle, so count
+  // distinct ids per block).
   // (40,000 triangles: a binary tree of more than 16k nodes, whose levels for the depth limit are
   // computed in parallel.)
   const Mesh mesh = test::random_soup(40'000, 23);

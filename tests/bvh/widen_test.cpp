@@ -7,6 +7,7 @@
 #include "bvh/build_binned_sah.hpp"
 #include "bvh/collapse_to_wide.hpp"
 #include "bvh/primitives.hpp"
+#include "bvh/qbvh_impl.hpp"
 #include "bvh/widen_to_8.hpp"
 #include "support/brute_force.hpp"
 #include "support/meshes.hpp"
@@ -265,6 +266,7 @@ TEST(WidenTo8, QbvhBuiltOnAvx2HoldsOnlyTheEightWideNodesSavesAsTheQuadBvhAndCoun
   EXPECT_EQ(avx->stats().sah_cost, sse->stats().sah_cost);
   EXPECT_FALSE(avx->stats().holds_nodes);
   EXPECT_EQ(avx->stats().tracer_bytes(), avx->stats().wide8_node_bytes + avx->stats().triangle_bytes);
+  EXPECT_EQ(QbvhAccess::impl(*avx).tree.nodes.capacity(), 0u) << "the 4-wide nodes' memory is kept, not freed";
 
   // Saved, it is the same file as the sse41 tree's (its 4-wide nodes made back bit for bit).
   const test::TempDir dir;

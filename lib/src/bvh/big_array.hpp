@@ -17,7 +17,6 @@
 #include <memory_resource>
 #include <mutex>
 #include <new>
-#include <utility>
 #include <vector>
 
 #if defined(__linux__) && !defined(__SANITIZE_ADDRESS__)
@@ -97,11 +96,12 @@ inline void free_big(void* p, std::size_t bytes) noexcept {
 
 /// A std::allocator that takes its memory from allocate_big, aligned for T. Elements made without
 /// a value (resize(n), emplace_back()) are default-initialized, not value-initialized: a type
-/// without a constructor of its own (the nodes, the blocks, indices) is left as the memory was,
-/// for whoever fills it next — every such array here is written in full after it is sized, and
-/// zeroing it first cost a serial pass over the 10.9 MB of the dining room's blocks, a 128-byte
-/// store for every node the collapse starts, and the cache misses of both (1.4 ms of the
-/// collapse's 6.1 there). Types with default member initializers (Aabb, Vec3f) still get them.
+/// without a constructor or member initializers of its own (the wide nodes, the blocks, indices)
+/// is left as the memory was, for whoever fills it next — every such array here is written in
+/// full after it is sized, and zeroing it first cost a serial pass over the 10.9 MB of the dining
+/// room's blocks, a 128-byte store for every node the collapse starts, and the cache misses of
+/// both (1.4 ms of the collapse's 6.1 there). Types with member initializers (Aabb, Vec3f,
+/// BinaryNode) still get them; elements made from a value are copied or moved as ever.
 template <class T>
 struct BigAllocator {
   using value_type = T;
@@ -115,8 +115,6 @@ struct BigAllocator {
   void deallocate(T* p, std::size_t n) noexcept { free_big(p, n * sizeof(T)); }
   template <class U>
   void construct(U* p) noexcept(noexcept(::new (static_cast<void*>(p)) U)) { ::new (static_cast<void*>(p)) U; }
-  template <class U, class... A>
-  void construct(U* p, A&&... a) { ::new (static_cast<void*>(p)) U(std::forward<A>(a)...); }
   template <class U>
   bool operator==(const BigAllocator<U>&) const noexcept { return true; }
 };

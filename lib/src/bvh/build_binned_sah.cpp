@@ -158,16 +158,16 @@ struct BinMapping4 {
   }
 };
 
-/// The nodes a serially built subtree of m primitives reserves. Its leaves' fewest nodes,
-/// 2 m / min(max_leaf, packing), are only a lower bound — a tree of L leaves has 2 L - 1 nodes,
-/// and not every leaf is full: 0.52-0.54 m nodes at packing 4 on every mesh we have, where the
-/// bound is m / 2 — so an eighth of m more, up to the most m primitives can need (2 m - 1). A
-/// subtree that needs more still grows; its first reservation then lies unused in the arena (as
-/// nearly every one did when the lower bound was the reservation: 16.5 MiB of arena chunks for
-/// the dining room's 4.4 MiB of nodes).
+/// The nodes a serially built subtree of m primitives reserves. A tree of L leaves has 2 L - 1
+/// nodes; with every leaf holding min(max_leaf, packing) primitives (what the SAH aims at) that
+/// is 2 m / min(max_leaf, packing), but not every leaf is full: 0.50-0.54 m nodes at packing 4 on
+/// every mesh we have, where that count is m / 2. So a quarter more, and never more than the most
+/// m primitives can need (2 m - 1). A subtree that needs more still grows; its first reservation
+/// then lies unused in the arena (as nearly every one did when m / 2 + 1 was the reservation:
+/// 16.5 MiB of arena chunks for the dining room's 4.4 MiB of nodes).
 std::size_t subtree_reserve(std::size_t m, unsigned max_leaf, unsigned packing) {
   const std::size_t per_leaf = std::max(1u, std::min(max_leaf, packing));
-  return std::min(2 * m, 2 * m / per_leaf + m / 8 + 1);
+  return std::min(2 * m, 2 * m / per_leaf + m / (2 * per_leaf) + 1);
 }
 
 struct Context {
@@ -745,9 +745,9 @@ std::size_t node_count(const BuildNode& b) {
 BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
                            const BuildOptions& options, unsigned leaf_packing) {
   if (leaf_packing < 1) throw std::invalid_argument("leaf_packing must be at least 1");
-  // split_range always splits a range above kExactSweepMax: no leaf may hold that many.
-  static_assert(kExactSweepMax == 16, "max_leaf_size's bound below is kExactSweepMax");
-  if (options.max_leaf_size < 1 || options.max_leaf_size > kExactSweepMax)
+  // split_range always splits a range above kExactSweepMax: no leaf may hold more.
+  static_assert(kMaxLeafSize == 16 && kExactSweepMax >= kMaxLeafSize, "the message below says 16");
+  if (options.max_leaf_size < 1 || options.max_leaf_size > kMaxLeafSize)
     throw std::invalid_argument("max_leaf_size must be in 1..16");
   if (options.bins < 2 || options.bins > kMaxBins) throw std::invalid_argument("bins must be in 2..64");
   if (boxes.size() != centroids.size()) throw std::invalid_argument("boxes and centroids differ in size");
@@ -771,9 +771,9 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
     }
   });
   const int shift = std::has_single_bit(leaf_packing) ? std::countr_zero(leaf_packing) : -1;
-  // Chunks of about what the subtrees reserve in all (subtree_reserve of each, with a node
-  // more per subtree for the rounding; a subtree that does not fit starts another chunk), at
-  // most 8 MiB.
+  // Chunks of about what the subtrees reserve in all (subtree_reserve of all n, a little slack
+  // for the subtrees' own roundings; a subtree that does not fit starts another chunk), at most
+  // 8 MiB.
   const std::size_t reserved =
       subtree_reserve(n, options.max_leaf_size, leaf_packing) + 2 * (n / kParallelSubtree) + 1;
   BigArena arena(std::min(4 * kHugePage, reserved * sizeof(BinaryNode)));

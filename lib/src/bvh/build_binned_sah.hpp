@@ -44,6 +44,9 @@ struct BinaryBvh {
 BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
                            const BuildOptions& options, unsigned leaf_packing);
 
+/// The most primitives a leaf may hold (BuildOptions::max_leaf_size): four Tri4 blocks.
+inline constexpr unsigned kMaxLeafSize = 16;
+
 /// Traversal cost of one node visit and of one triangle test (of `leaf_packing` triangles) in the SAH.
 inline constexpr double kSahNodeCost = 1.0;
 inline constexpr double kSahTriangleCost = 1.0;

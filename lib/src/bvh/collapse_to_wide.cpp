@@ -4,6 +4,7 @@
 #include <tbb/task_group.h>
 
 #include <algorithm>
+#include <stdexcept>
 
 namespace quadvis::bvh {
 namespace {
@@ -85,11 +86,17 @@ struct Collapser {
   /// still be collapsed within the depth limit.
   bool within_limit(std::uint32_t k, int depth) const { return depth + shallow[k].with[0] <= depth_limit; }
 
-  /// Numbers the leaf's blocks; they are packed by a task of `packing` (pack_leaves).
+  /// Numbers the leaf's blocks; they are packed by a task of `packing` (pack_leaves). A tree
+  /// build_binned_sah cannot make (a leaf of more than kMaxLeafSize primitives, a node reached
+  /// twice) could break what the tasks rely on — the leaves' reservation, the blocks' count, the
+  /// size of a leaf: refused, not packed into memory the arrays do not own.
   std::uint32_t reserve_leaf(std::uint32_t binary_index) {
+    const std::uint32_t count = bvh.nodes[binary_index].count;
+    if (leaves.size() == leaves.capacity() || count > kMaxLeafSize || block_count + blocks_of(count) > out.blocks.size())
+      throw std::logic_error("collapse_to_wide: not a binary tree build_binned_sah makes");
     const std::uint32_t first = block_count;
     leaves.push_back({binary_index, first});
-    block_count += blocks_of(bvh.nodes[binary_index].count);
+    block_count += blocks_of(count);
     if (leaves.size() - packed == kPackBatch) pack_numbered();
     return first;
   }
@@ -112,8 +119,7 @@ struct Collapser {
   /// walk they are: the walk and the packing together 2.5-2.7 ms with one pass, 1.9-2.0 with two
   /// (a driver outside the tree, three alternating runs).
   void pack_leaves(const Leaf* leaf_list, std::size_t count) const {
-    // At most 4 blocks (16 slots) a leaf: build_binned_sah's leaves hold at most 16 triangles.
-    std::uint32_t tri[kPackBatch * 16];
+    std::uint32_t tri[kPackBatch * kMaxLeafSize];  // kMaxLeafSize = 4 blocks' slots
     std::uint32_t slots = 0;
     for (std::size_t i = 0; i < count; ++i) {
       const BinaryNode& leaf = bvh.nodes[leaf_list[i].first];
@@ -174,6 +180,8 @@ struct Collapser {
       }
     }
     const std::uint32_t self = std::uint32_t(out.nodes.size());
+    // A place for the node, written once its children are numbered (left unwritten till then: a
+    // reallocation, should the tree need more nodes than reserved, copies it as it is).
     out.nodes.emplace_back();
     WideNode4 node = empty_node<WideNode4>();
     for (int i = 0; i < n; ++i) {
@@ -219,6 +227,7 @@ WideBvh4 collapse_to_wide(const BinaryBvh& bvh, std::span<const Vec3f> positions
   }
   c.pack_numbered();
   c.packing.wait();
+  if (c.block_count != out.blocks.size()) throw std::logic_error("collapse_to_wide: blocks miscounted");
   return out;
 }
 

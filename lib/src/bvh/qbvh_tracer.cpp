@@ -120,7 +120,7 @@ std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options,
   impl->stats.wide8_node_bytes = impl->nodes8.size() * sizeof(bvh::WideNode8);
   impl->stats.build_ms = ms;
   if (!impl->nodes8.empty()) {  // the avx2 kernels walk the 8-wide nodes only: the 4-wide ones go
-    impl->tree.nodes = {};
+    bvh::BigVector<bvh::WideNode4>().swap(impl->tree.nodes);  // freed (`= {}` would only clear them)
     impl->view.nodes = nullptr;
     impl->node_count = 0;
     impl->stats.holds_nodes = false;
