@@ -453,8 +453,8 @@ TEST(BinnedSah, EveryNodeOfASmallRangeWithTiedCentroidsIsItsCheapestSplit) {
 
 TEST(BinnedSah, SubtreesFitTheNodesTheyReserve) {
   // The subtrees built on one thread reserve their nodes in the arena first; one that outgrows
-  // its reservation leaves it unused there. With the leaves' lower bound as the reservation
-  // (m / 2 nodes for m primitives at packing 4, where trees have 0.50-0.54 m) nearly every one
+  // its reservation leaves it unused there. With m / 2 + 1 as the reservation (a tree of full
+  // 4-primitive leaves, at packing 4, where trees have 0.50-0.54 m nodes) nearly every one
   // did: the arena held 2.0-4.0 times the nodes it was for on these meshes (3.8 on the dining
   // room: 16.5 MiB), which also pushed the freed-mapping cache past its limit in repeated
   // builds. Now 5/8 m: 1.25 times what a tree of m / 2 nodes needs, and the chunk's rounding —
