@@ -36,7 +36,8 @@ u64 with_overhead(double bytes) { return u64(bytes * 1.10) + (u64(8) << 20); }
 ///                      subtrees' nodes (0.50-0.54 × 32 B, in arena chunks of 0.625 × 32 = 20 B
 ///                      reserved; counted as 0.6 × 64 = 38.4, what the BuildNode tree once took),
 ///                      prim_index 4,
-///                      then the flattened nodes 0.6 × 32 = 19.2 (reserved: 2 T × 32 = 64)
+///                      then the flattened nodes 0.6 × 32 = 19.2 (reserved exactly; the virtual
+///                      size counts 2 T × 32 = 64, an earlier reservation's, as an upper bound)
 ///   collapse_to_wide:  the tree kept, ≤ 62 (58.5–60 measured: 128-byte nodes, 160-byte blocks of
 ///                      4 triangles; reserved: nodes/3 × 128 + T/3 × 160 ≈ 79)
 /// The peak is the larger of the two phases (with the records: 44 + 48 + 38.4 + 4 = 134.4).
