@@ -9,6 +9,7 @@
 #include "bvh/primitives.hpp"
 #include "bvh/qbvh_impl.hpp"
 #include "support/meshes.hpp"
+#include "support/primitive_arrays.hpp"
 #include "support/real_meshes.hpp"
 
 #include <quadvis/io.hpp>
@@ -128,7 +129,7 @@ void build(const Ctx& c, std::uint32_t b, std::uint32_t e, int depth, bvh::BigVe
   build(c, mid, e, depth + 1, out);
 }
 
-BinaryBvh build_binned_sah(const bvh::Primitives& p, unsigned max_leaf, unsigned packing) {
+BinaryBvh build_binned_sah(const test::PrimitiveArrays& p, unsigned max_leaf, unsigned packing) {
   BinaryBvh bvh;
   bvh.prim_index.resize(p.boxes.size());
   std::iota(bvh.prim_index.begin(), bvh.prim_index.end(), 0u);
@@ -141,8 +142,8 @@ BinaryBvh build_binned_sah(const bvh::Primitives& p, unsigned max_leaf, unsigned
 }  // namespace reference
 // ---------------------------------------------------------------------------------------------
 
-bvh::Primitives primitives_of(std::vector<Aabb> boxes) {
-  bvh::Primitives p;
+test::PrimitiveArrays primitives_of(std::vector<Aabb> boxes) {
+  test::PrimitiveArrays p;
   p.boxes.assign(boxes.begin(), boxes.end());
   for (std::uint32_t i = 0; i < p.boxes.size(); ++i) {
     p.centroids.push_back(p.boxes[i].center());
@@ -163,7 +164,7 @@ bool same_box(const Aabb& a, const Aabb& b) { return std::memcmp(&a, &b, sizeof(
 /// hold every primitive exactly once and at most max_leaf each, each node's box is exactly the
 /// union of its children's (so boxes nest), each leaf's box that of its primitives, the index
 /// links are depth-first and in range, the depth is within kMaxBinaryDepth. Returns the depth.
-std::size_t expect_valid_tree(const BinaryBvh& b, const bvh::Primitives& p, unsigned max_leaf) {
+std::size_t expect_valid_tree(const BinaryBvh& b, const test::PrimitiveArrays& p, unsigned max_leaf) {
   const std::size_t n = p.boxes.size();
   EXPECT_EQ(b.prim_index.size(), n);
   if (n == 0) {
@@ -210,7 +211,7 @@ std::size_t expect_valid_tree(const BinaryBvh& b, const bvh::Primitives& p, unsi
 }
 
 /// The SAH (BvhStats::sah_cost) of the quad-BVH made from a binary tree: what `quadvis info` prints.
-double wide_sah(const BinaryBvh& b, const Mesh& mesh, const bvh::Primitives& p) {
+double wide_sah(const BinaryBvh& b, const Mesh& mesh, const test::PrimitiveArrays& p) {
   const bvh::WideBvh4 w = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
   return bvh::wide_stats(w.nodes, w.blocks.size(), p.triangle.size()).sah_cost;
 }
@@ -221,7 +222,7 @@ TEST(BinnedSah, ValidTreeForEveryLeafSizeAndPackingOnMeshesAndSoups) {
   const std::vector<Mesh> meshes = {test::random_soup(20'000, 5), scenes::city_block(3), scenes::icosphere(4),
                                     scenes::floor_with_wall(40), scenes::open_box(80)};
   for (const Mesh& mesh : meshes) {
-    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const test::PrimitiveArrays p = test::primitive_arrays(mesh);
     for (unsigned packing : {1u, 4u})
       for (unsigned leaf : {1u, 2u, 4u, 8u, 16u}) {
         SCOPED_TRACE("triangles " + std::to_string(p.boxes.size()) + " packing " + std::to_string(packing) +
@@ -237,7 +238,7 @@ TEST(BinnedSah, TinyInputsZeroOneAndTwoPrimitives) {
       for (unsigned packing : {1u, 4u}) {
         std::vector<Aabb> boxes;
         for (std::size_t i = 0; i < n; ++i) boxes.push_back({{float(2 * i), 0, 0}, {float(2 * i) + 0.5f, 1, 1}});
-        const bvh::Primitives p = primitives_of(boxes);
+        const test::PrimitiveArrays p = primitives_of(boxes);
         const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, packing);
         SCOPED_TRACE("n " + std::to_string(n) + " leaf " + std::to_string(leaf));
         expect_valid_tree(b, p, leaf);
@@ -263,7 +264,7 @@ TEST(BinnedSah, CoincidentCentroidsSplitByMedianIntoFullLeaves) {
     for (unsigned leaf : {1u, 4u, 16u}) {
       std::vector<Aabb> boxes(n, Aabb{{0, 0, 0}, {1, 1, 1}});
       for (std::size_t i = 0; i < n; i += 2) boxes[i] = {{-1, -1, -1}, {2, 2, 2}};  // same centre
-      const bvh::Primitives p = primitives_of(boxes);
+      const test::PrimitiveArrays p = primitives_of(boxes);
       const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, 4);
       SCOPED_TRACE("n " + std::to_string(n) + " leaf " + std::to_string(leaf));
       expect_valid_tree(b, p, leaf);
@@ -284,7 +285,7 @@ TEST(BinnedSah, CentroidsOnALineAreSortedAlongIt) {
     const float y = float((i * 7) % 12);  // a permutation of 0..11
     boxes.push_back({{0, y, 0}, {1, y + 0.5f, 1}});
   }
-  const bvh::Primitives p = primitives_of(boxes);
+  const test::PrimitiveArrays p = primitives_of(boxes);
   const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {1, 16}, 1);
   expect_valid_tree(b, p, 1);
   for (std::size_t k = 1; k < b.prim_index.size(); ++k)
@@ -300,7 +301,7 @@ TEST(BinnedSah, TiedCentroidsOnALineKeepTheirInputOrder) {
     const float y = float((i * 2) % 5);
     boxes.push_back({{0, y, 0}, {1, y + 0.5f, 1}});
   }
-  const bvh::Primitives p = primitives_of(boxes);
+  const test::PrimitiveArrays p = primitives_of(boxes);
   const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {1, 16}, 1);
   expect_valid_tree(b, p, 1);
   ASSERT_EQ(b.prim_index.size(), 15u);
@@ -331,7 +332,7 @@ void subtree_prims(const BinaryBvh& b, std::uint32_t i, std::vector<std::uint32_
 }
 
 /// The cheapest of the 3 x (m - 1) splits of `prims` in centroid order (ties by input index).
-double brute_force_split(const bvh::Primitives& p, std::vector<std::uint32_t> prims, unsigned packing) {
+double brute_force_split(const test::PrimitiveArrays& p, std::vector<std::uint32_t> prims, unsigned packing) {
   double best = std::numeric_limits<double>::infinity();
   const std::size_t m = prims.size();
   for (int a = 0; a < 3; ++a) {
@@ -380,7 +381,7 @@ TEST(BinnedSah, ExactSweepOfSmallRangesFindsTheCheapestSplitByBruteForce) {
   for (int trial = 0; trial < 300; ++trial) {
     const std::uint32_t n = 5 + std::uint32_t(trial % 12);
     const unsigned packing = trial % 2 ? 4 : 1;
-    const bvh::Primitives p = primitives_of(random_boxes(rng, n));
+    const test::PrimitiveArrays p = primitives_of(random_boxes(rng, n));
     const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {4, 16}, packing);
     expect_valid_tree(b, p, 4);
     ASSERT_FALSE(b.nodes[0].leaf());
@@ -404,7 +405,7 @@ void expect_every_small_node_cheapest(std::mt19937& rng, Boxes boxes, int& inner
     const std::uint32_t n = 5 + std::uint32_t(trial % 12);
     const unsigned packing = trial % 2 ? 4 : 1;
     const unsigned max_leaf = trial % 3 ? 4 : 2;
-    const bvh::Primitives p = primitives_of(boxes(rng, n));
+    const test::PrimitiveArrays p = primitives_of(boxes(rng, n));
     const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {max_leaf, 16}, packing);
     expect_valid_tree(b, p, max_leaf);
     for (std::uint32_t i = 0; i < b.nodes.size(); ++i) {
@@ -464,7 +465,7 @@ TEST(BinnedSah, SubtreesFitTheNodesTheyReserve) {
   const std::vector<Mesh> meshes = {scenes::open_box(130), scenes::subdivide(scenes::city_block(6, 10.0f, 60), 1),
                                     scenes::subdivide(scenes::icosphere(5), 2), test::random_soup(150'000, 11)};
   for (const Mesh& mesh : meshes) {
-    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const test::PrimitiveArrays p = test::primitive_arrays(mesh);
     ASSERT_GE(p.boxes.size(), 100'000u);
     const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, BuildOptions{}, 4);
     const double nodes = double(b.nodes.size() * sizeof(BinaryNode));
@@ -477,7 +478,7 @@ TEST(BinnedSah, SahNoWorseThanTheFullBinnedReferenceBuild) {
   // The quad-BVH's SAH (what `quadvis info` prints) from this builder against the previous one,
   // on curved, scattered and architectural geometry: never worse (today 0.3 to 2.3 % better).
   const auto check = [](const std::string& name, const Mesh& mesh) {
-    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const test::PrimitiveArrays p = test::primitive_arrays(mesh);
     const BinaryBvh tree = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
     expect_valid_tree(tree, p, 4);
     const double now = wide_sah(tree, mesh, p);
@@ -500,7 +501,7 @@ TEST(BinnedSah, SahOnRegularGridsWithinATenthOfAPercentOfTheReference) {
   // Regular grids are where the greedy choice of the finer top bins, though each split is at
   // least as cheap, can add up to a slightly worse tree (0.01 to 0.08 % on these): bounded.
   const auto check = [](const std::string& name, const Mesh& mesh) {
-    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const test::PrimitiveArrays p = test::primitive_arrays(mesh);
     const BinaryBvh tree = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
     expect_valid_tree(tree, p, 4);
     const double now = wide_sah(tree, mesh, p);
@@ -534,7 +535,7 @@ TEST(BinnedSah, LargeRangesWithPiecesWhollyOnOneSideOfTheSplitPartitionCompletel
       const float x = float(slot);
       boxes[piece * kPiece + i] = {{x, 0, 0}, {x + 0.5f, 1, 1}};
     }
-  const bvh::Primitives p = primitives_of(boxes);
+  const test::PrimitiveArrays p = primitives_of(boxes);
   for (unsigned leaf : {1u, 4u}) {
     SCOPED_TRACE("leaf " + std::to_string(leaf));
     expect_valid_tree(bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, leaf), p, leaf);
@@ -558,7 +559,7 @@ TEST(BinnedSah, LargeRangesHandTheirChildrenTheirWholeCentroidBounds) {
     const Vec3f lo{x + 0.5f * unit(rng), y + 0.5f * unit(rng), 0.5f * unit(rng)};
     boxes.push_back({lo, lo + Vec3f{0.5f, 0.5f, 0.5f}});
   }
-  const bvh::Primitives p = primitives_of(boxes);
+  const test::PrimitiveArrays p = primitives_of(boxes);
   const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {4, 16}, 4);
   expect_valid_tree(b, p, 4);
   ASSERT_FALSE(b.nodes[0].leaf());
@@ -588,7 +589,7 @@ TEST(BinnedSah, SameTreeForOneAndManyThreadsWithParallelBinningAtTheRoot) {
   // mesh in rows, where the parallel partition has pieces wholly on one side of a split.
   for (const Mesh& mesh : {test::random_soup(60'000, 17), test::random_soup(200'000, 17), scenes::open_box(80)}) {
     const std::size_t triangles = mesh.triangles.size();
-    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const test::PrimitiveArrays p = test::primitive_arrays(mesh);
     for (unsigned packing : {1u, 4u})
       for (unsigned leaf : {1u, 16u}) {
         BinaryBvh one, many;
@@ -643,7 +644,7 @@ TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOne
   // (40,000 triangles: a binary tree of more than 16k nodes, whose levels for the depth limit are
   // computed in parallel.)
   const Mesh mesh = test::random_soup(40'000, 23);
-  const bvh::Primitives p = bvh::gather_primitives(mesh);
+  const test::PrimitiveArrays p = test::primitive_arrays(mesh);
   const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
   ASSERT_GT(b.nodes.size(), std::size_t(1) << 14);
   bvh::WideBvh4 one, many;
@@ -816,7 +817,7 @@ TEST(CollapseToWide, TheAreaGreedyChoiceWhereverItStaysWithinTheDepthLimit) {
   const std::vector<Mesh> meshes = {test::random_soup(20'000, 5), scenes::city_block(3), scenes::icosphere(4),
                                     scenes::floor_with_wall(40), scenes::open_box(80)};
   for (const Mesh& mesh : meshes) {
-    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const test::PrimitiveArrays p = test::primitive_arrays(mesh);
     const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
     std::vector<int> memo(b.nodes.size(), -1);
     const int fewest = fewest_levels(b, 0, memo);
@@ -837,7 +838,7 @@ TEST(GatherPrimitives, BoxesAndCentroidsBitForBitThoseOfAabbExtendEvenForSignedZ
   const float zeros[] = {0.0f, -0.0f};
   for (std::size_t v = 0; v < mesh.positions.size(); v += 3) mesh.positions[v].y = zeros[(v / 3) % 2];
   for (std::size_t v = 1; v < mesh.positions.size(); v += 5) mesh.positions[v].y = zeros[(v / 5) % 2];
-  const bvh::Primitives p = bvh::gather_primitives(mesh);
+  const test::PrimitiveArrays p = test::primitive_arrays(mesh);
   ASSERT_GT(p.triangle.size(), 1'900u);
   for (std::size_t i = 0; i < p.triangle.size(); ++i) {
     Aabb b;
@@ -848,6 +849,61 @@ TEST(GatherPrimitives, BoxesAndCentroidsBitForBitThoseOfAabbExtendEvenForSignedZ
   }
 }
 
+TEST(GatherPrimitives, SkipsZeroAreaTrianglesInEveryChunkAndKeepsMeshOrder) {
+  // The records are written in parallel, chunk by chunk of the mesh, each chunk from where the
+  // counts before it end: zero-area triangles at the first and last triangle, on both sides of
+  // chunk borders, a whole chunk of them and a run across a border must leave every other
+  // triangle once, in mesh order, record i with id i and its triangle's box and centroid.
+  Mesh mesh = test::random_soup(70'000, 31);
+  const std::size_t n = mesh.triangles.size();
+  const auto flatten_triangle = [&](std::size_t t) { mesh.triangles[t][2] = mesh.triangles[t][1]; };
+  for (const std::size_t t : {std::size_t(0), std::size_t(1), std::size_t(16'383), std::size_t(16'384), n - 1})
+    flatten_triangle(t);
+  for (std::size_t t = 2 * 16'384; t < 3 * 16'384; ++t) flatten_triangle(t);  // the third chunk, all of it
+  for (std::size_t t = 4 * 16'384 - 7; t < 4 * 16'384 + 5; ++t) flatten_triangle(t);
+  std::vector<std::uint32_t> expected;
+  for (std::size_t t = 0; t < n; ++t)
+    if (!is_degenerate(mesh, t)) expected.push_back(std::uint32_t(t));
+  ASSERT_EQ(expected.size(), n - 5 - 16'384 - 12);
+  const bvh::Primitives p = bvh::gather_primitives(mesh);
+  ASSERT_EQ(p.refs.size(), expected.size());
+  ASSERT_EQ(std::vector<std::uint32_t>(p.triangle.begin(), p.triangle.end()), expected);
+  for (std::size_t i = 0; i < p.refs.size(); ++i) {
+    const bvh::PrimRef& r = p.refs[i];
+    Aabb b;
+    for (std::uint32_t v : mesh.triangles[expected[i]]) b.extend(mesh.positions[v]);
+    const Vec3f c = b.center();
+    const float lo[4] = {b.lo.x, b.lo.y, b.lo.z, 0.0f}, hi[4] = {b.hi.x, b.hi.y, b.hi.z, 0.0f}, cen[3] = {c.x, c.y, c.z};
+    ASSERT_EQ(r.id, i);
+    ASSERT_EQ(std::memcmp(r.lo, lo, sizeof lo), 0) << "primitive " << i;
+    ASSERT_EQ(std::memcmp(r.hi, hi, sizeof hi), 0) << "primitive " << i;
+    ASSERT_EQ(std::memcmp(r.c, cen, sizeof cen), 0) << "primitive " << i;
+  }
+}
+
+TEST(BinnedSah, TheRecordsBuildTheTreeTheirBoxesAndCentroidsBuild) {
+  // Qbvh::build and Bvh2::build hand gather_primitives' records to the builder; the tests build
+  // from boxes and centroids. Both entries must make the same tree, bit for bit, at both packings
+  // (and so every test of the one holds for the other): on meshes with coincident centroids (ties
+  // broken by id), zero-area triangles and enough triangles for the parallel top.
+  Mesh degenerate = test::random_soup(30'000, 37);
+  for (std::size_t t = 0; t < degenerate.triangles.size(); t += 7) degenerate.triangles[t][2] = degenerate.triangles[t][0];
+  const std::vector<Mesh> meshes = {scenes::open_box(90), scenes::floor_with_wall(60), std::move(degenerate)};
+  for (const Mesh& mesh : meshes)
+    for (const unsigned packing : {1u, 4u}) {
+      const test::PrimitiveArrays a = test::primitive_arrays(mesh);
+      SCOPED_TRACE(std::to_string(a.triangle.size()) + " triangles, packing " + std::to_string(packing));
+      const BinaryBvh from_arrays = bvh::build_binned_sah(a.boxes, a.centroids, {}, packing);
+      const BinaryBvh from_records = bvh::build_binned_sah(bvh::gather_primitives(mesh).refs, {}, packing);
+      ASSERT_EQ(from_records.nodes.size(), from_arrays.nodes.size());
+      EXPECT_EQ(std::memcmp(from_records.nodes.data(), from_arrays.nodes.data(),
+                            from_arrays.nodes.size() * sizeof(BinaryNode)),
+                0);
+      EXPECT_EQ(from_records.prim_index, from_arrays.prim_index);
+      EXPECT_GT(from_arrays.nodes.size(), 1000u);
+    }
+}
+
 TEST(BinnedSah, DepthStaysWithinTheCapOnAGeometricSeries) {
   // Boxes at 2^-i, each half the size of the one before: the SAH peels one box per level, so
   // without the cap the tree would be about 120 deep.
@@ -856,7 +912,7 @@ TEST(BinnedSah, DepthStaysWithinTheCapOnAGeometricSeries) {
     const float x = std::ldexp(1.0f, -i);
     boxes.push_back({{x, 0, 0}, {x + 0.25f * x, 0.25f * x, 0.25f * x}});
   }
-  const bvh::Primitives p = primitives_of(boxes);
+  const test::PrimitiveArrays p = primitives_of(boxes);
   for (unsigned leaf : {1u, 4u}) {
     const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, 1);
     const std::size_t depth = expect_valid_tree(b, p, leaf);

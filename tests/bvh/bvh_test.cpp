@@ -5,6 +5,7 @@
 #include "geometry/triangle_watertight.hpp"
 #include "support/brute_force.hpp"
 #include "support/meshes.hpp"
+#include "support/primitive_arrays.hpp"
 #include "support/rays.hpp"
 #include "support/real_meshes.hpp"
 #include "support/run.hpp"
@@ -465,7 +466,7 @@ TEST(Qbvh, IsShallowerAndSmallerThanBvh2) {
 
 TEST(Builder, SameTreeForAnyThreadCount) {
   const Mesh mesh = test::random_soup(200'000, 99);
-  const bvh::Primitives prims = bvh::gather_primitives(mesh);
+  const test::PrimitiveArrays prims = test::primitive_arrays(mesh);
   bvh::BinaryBvh one, many;
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
@@ -479,7 +480,7 @@ TEST(Builder, SameTreeForAnyThreadCount) {
 
 TEST(Builder, LeavesRespectMaxLeafSizeAndCoverEveryPrimitiveOnce) {
   const Mesh mesh = test::random_soup(5000, 3);
-  const bvh::Primitives prims = bvh::gather_primitives(mesh);
+  const test::PrimitiveArrays prims = test::primitive_arrays(mesh);
   for (unsigned leaf : {1u, 2u, 4u, 8u, 16u}) {
     const bvh::BinaryBvh b = bvh::build_binned_sah(prims.boxes, prims.centroids, {leaf, 16}, 4);
     std::vector<int> seen(prims.boxes.size(), 0);

@@ -11,8 +11,9 @@
 #include "bvh/widen_to_8.hpp"
 #include "support/brute_force.hpp"
 #include "support/meshes.hpp"
-#include "support/real_meshes.hpp"
+#include "support/primitive_arrays.hpp"
 #include "support/rays.hpp"
+#include "support/real_meshes.hpp"
 #include "support/run.hpp"
 
 #include <quadvis/bvh.hpp>
@@ -179,7 +180,7 @@ TEST(WidenTo8, KeepsEveryLeafSlotOfTheQuadBvhOnceWithItsBoxAndUsesFewerNodes) {
   for (const unsigned leaf : {1u, 4u, 16u}) {
     SCOPED_TRACE(leaf);
     const Mesh mesh = test::random_soup(6000, 3);
-    const bvh::Primitives p = bvh::gather_primitives(mesh);
+    const test::PrimitiveArrays p = test::primitive_arrays(mesh);
     const bvh::BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, 4);
     const bvh::WideBvh4 tree = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
     const bvh::BigVector<WideNode8> w = bvh::widen_to_8(tree.nodes);
@@ -209,7 +210,7 @@ std::string file_bytes(const std::filesystem::path& p) {
 
 /// The quad-BVH of `mesh` as Qbvh::build makes it.
 bvh::WideBvh4 quad_bvh(const Mesh& mesh, const BuildOptions& options = {}) {
-  const bvh::Primitives p = bvh::gather_primitives(mesh);
+  const test::PrimitiveArrays p = test::primitive_arrays(mesh);
   const bvh::BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, options, 4);
   return bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
 }

@@ -164,13 +164,15 @@ TEST(MemoryEstimate, GrowsWithEveryCountAndEveryTree) {
   built.writes_mesh = mapped.writes_mesh = false;
   mapped.qbvh_built = 0, mapped.qbvh_mapped = true;
   EXPECT_LT(estimate_job_memory(base, mapped).build_resident, estimate_job_memory(base, built).build_resident);  // no build temporaries
-  // The results written with the mesh: more than a loaded tree alone (a build's temporaries
-  // outweigh them: e.g. ao with a built tree peaks while building).
+  // The results written with the mesh: more than a loaded tree alone, and (since the builder's
+  // primitives are its records alone, 2026-12-22) more than a build's temporaries too: ao with a
+  // built tree peaks while writing, a job that writes no mesh while building.
   JobTrees mapped_writing = mapped;
   mapped_writing.writes_mesh = true;
   EXPECT_GT(estimate_job_memory(base, mapped_writing).build_resident, estimate_job_memory(base, mapped).build_resident);
   EXPECT_EQ(estimate_job_memory(base, mapped_writing).peak_phase, "writing the results");
-  EXPECT_EQ(e.peak_phase, "building the quad-BVH");
+  EXPECT_EQ(e.peak_phase, "writing the results");
+  EXPECT_EQ(estimate_job_memory(base, built).peak_phase, "building the quad-BVH");
   // The import's halfedge PolyMesh exists only when it fills the diagnostics (info): 16 B a vertex,
   // 32 B an edge for V + F edges, 4 B a face (before the allowance for malloc's overhead).
   JobTrees diagnosing;
@@ -182,16 +184,17 @@ TEST(MemoryEstimate, GrowsWithEveryCountAndEveryTree) {
 }
 
 TEST(MemoryEstimate, IsAFewHundredBytesPerTriangleAboveTheMeshAndTheTree) {
-  // Measured peaks (README, "Memory"): about 190-215 B per triangle resident for `ao` on closed
-  // triangle meshes, 250-270 B of address space. (Below a million triangles the estimate's constant
-  // allowance, 8 MiB, weighs more.) The estimate must be above them, and not absurdly.
+  // Measured peaks (README, "Memory"): 143-159 B per triangle resident for `ao` on closed triangle
+  // meshes of 0.8-13.3M triangles (above what the process held before), 154-182 B of address space
+  // (VmData). (Below a million triangles the estimate's constant allowance, 8 MiB, weighs more.)
+  // The estimate must be above them, and not absurdly.
   for (const std::uint64_t t : {1'000'000ull, 3'328'000ull, 13'312'000ull}) {
     const MeshCounts c = closed_triangles(t);
     const MemoryEstimate e = estimate_job_memory(c);
     const double resident = double(e.resident) / double(t), address = double(e.virtual_bytes) / double(t);
-    EXPECT_GT(resident, 200) << t;
+    EXPECT_GT(resident, 160) << t;
     EXPECT_LT(resident, 300) << t;
-    EXPECT_GT(address, 250) << t;
+    EXPECT_GT(address, 185) << t;
     EXPECT_LT(address, 400) << t;
     // The Mesh of a closed triangle mesh: 12 V + 12 T + 4 T + 4 F + 4 C = 38 B per triangle.
     EXPECT_NEAR(double(e.mesh) / double(t), 38.0, 0.1);

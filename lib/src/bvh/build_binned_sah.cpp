@@ -50,41 +50,10 @@ constexpr std::uint32_t kPartitionPiece = 1u << 12;
 // within kMaxBinaryDepth, which bounds the traversal stacks.
 constexpr int kSahDepthLimit = kMaxBinaryDepth - 33;
 
-/// One primitive as the builder moves it: its box, its centroid and its input index in 48
-/// aligned bytes, partitioned in place so that every pass below the root streams contiguous
-/// memory (an array of indices into the boxes and centroids would read them at random once a
-/// range's indices are scattered, a DRAM access each on meshes larger than the caches).
-/// Lanes 3 of lo and hi are 0.0f, so box arithmetic on them stays in normal floats; lane 3 of
-/// the centroid holds the index, so centroid arithmetic blends it out first (centroid_of).
-struct alignas(16) PrimRef {
-  float lo[4];
-  float hi[4];
-  float c[3];
-  std::uint32_t id;
-};
-static_assert(sizeof(PrimRef) == 48);
-
-/// The centroid in an SSE register, lane 3 (the index) zeroed, for arithmetic.
+/// The centroid in an SSE register, lane 3 (the id) zeroed, for arithmetic.
 inline __m128 centroid_of(const PrimRef& r) { return _mm_blend_ps(_mm_load_ps(r.c), _mm_setzero_ps(), 0x8); }
-/// The centroid as is (lane 3: the index's bits), for min and max only, whose lane 3 is never read.
+/// The centroid as is (lane 3: the id's bits), for min and max only, whose lane 3 is never read.
 inline __m128 centroid_raw(const PrimRef& r) { return _mm_load_ps(r.c); }
-
-/// The records' storage (allocate_big: huge pages from 2 MiB on), left uninitialized: it is
-/// first touched where it is filled, in parallel.
-struct RefArray {
-  PrimRef* data = nullptr;
-  std::size_t bytes = 0;
-  explicit RefArray(std::size_t n)
-      : data(static_cast<PrimRef*>(allocate_big(n * sizeof(PrimRef), 64))), bytes(n * sizeof(PrimRef)) {}
-  RefArray(const RefArray&) = delete;
-  RefArray& operator=(const RefArray&) = delete;
-  ~RefArray() { release(); }
-  void release() {
-    free_big(data, bytes);
-    data = nullptr;
-  }
-  PrimRef& operator[](std::size_t i) const { return data[i]; }
-};
 
 struct BuildNode {
   Aabb bounds;
@@ -740,26 +709,27 @@ std::size_t node_count(const BuildNode& b) {
   return 1 + (b.left ? node_count(*b.left) + node_count(*b.right) : 0);
 }
 
-}  // namespace
-
-BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
-                           const BuildOptions& options, unsigned leaf_packing) {
+/// The options' and the input size's limits (std::invalid_argument, InputError).
+void check_inputs(std::size_t n, const BuildOptions& options, unsigned leaf_packing) {
   if (leaf_packing < 1) throw std::invalid_argument("leaf_packing must be at least 1");
   // split_range always splits a range above kExactSweepMax: no leaf may hold more.
   static_assert(kMaxLeafSize == 16 && kExactSweepMax >= kMaxLeafSize, "the message below says 16");
   if (options.max_leaf_size < 1 || options.max_leaf_size > kMaxLeafSize)
     throw std::invalid_argument("max_leaf_size must be in 1..16");
   if (options.bins < 2 || options.bins > kMaxBins) throw std::invalid_argument("bins must be in 2..64");
+  if (n >= kLeafBit)
+    throw InputError(std::to_string(n) + " triangles: more than the BVH's index range holds (2^31 - 1)");
+}
+
+}  // namespace
+
+BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
+                           const BuildOptions& options, unsigned leaf_packing) {
   if (boxes.size() != centroids.size()) throw std::invalid_argument("boxes and centroids differ in size");
-  if (boxes.size() >= kLeafBit)
-    throw InputError(std::to_string(boxes.size()) + " triangles: more than the BVH's index range holds (2^31 - 1)");
-  BinaryBvh bvh;
-  if (boxes.empty()) return bvh;
-  const std::size_t n = boxes.size();
-  // The records, filled in parallel (and first touched there), uninitialized until then.
-  RefArray refs(n);
-  constexpr std::size_t kGrain = 1u << 12;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kGrain), [&](const tbb::blocked_range<std::size_t>& r) {
+  check_inputs(boxes.size(), options, leaf_packing);  // before the records are allocated
+  PrimRefs refs(boxes.size());
+  // Filled in parallel (and first touched there).
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, boxes.size(), 1u << 12), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       const Aabb& b = boxes[i];
       const Vec3f& c = centroids[i];
@@ -770,6 +740,15 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
       p.id = std::uint32_t(i);
     }
   });
+  return build_binned_sah(std::move(refs), options, leaf_packing);
+}
+
+BinaryBvh build_binned_sah(PrimRefs refs, const BuildOptions& options, unsigned leaf_packing) {
+  check_inputs(refs.size(), options, leaf_packing);
+  BinaryBvh bvh;
+  if (refs.size() == 0) return bvh;
+  const std::size_t n = refs.size();
+  constexpr std::size_t kGrain = 1u << 12;
   const int shift = std::has_single_bit(leaf_packing) ? std::countr_zero(leaf_packing) : -1;
   // Chunks of about what the subtrees reserve in all (subtree_reserve of all n, a little slack
   // for the subtrees' own roundings; a subtree that does not fit starts another chunk), at most
@@ -777,11 +756,11 @@ BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> c
   const std::size_t reserved =
       subtree_reserve(n, options.max_leaf_size, leaf_packing) + 2 * (n / kParallelSubtree) + 1;
   BigArena arena(std::min(4 * kHugePage, reserved * sizeof(BinaryNode)));
-  Context ctx{{refs.data, n}, options.max_leaf_size, options.bins, leaf_packing, shift, {}, &arena};
+  Context ctx{{refs.data(), n}, options.max_leaf_size, options.bins, leaf_packing, shift, {}, &arena};
   for (std::uint32_t k = 0; k <= kFineBinning; ++k) ctx.small_tests[k] = ctx.groups(k);
   const auto root = build_range(ctx, 0, std::uint32_t(n), 0, range_bounds(ctx, 0, std::uint32_t(n)));
-  // Leaf order → input primitive, from the records' final order; the records go before the
-  // flattened nodes are allocated, so the two never coexist.
+  // Leaf order → the records' ids, from their final order; the records go before the flattened
+  // nodes are allocated, so the two never coexist.
   bvh.prim_index.resize(n);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kGrain), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i) bvh.prim_index[i] = refs[i].id;

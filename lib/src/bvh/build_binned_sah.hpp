@@ -44,6 +44,56 @@ struct BinaryBvh {
 BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
                            const BuildOptions& options, unsigned leaf_packing);
 
+/// One primitive as the builder takes and moves it: its box, its centroid and its id in 48
+/// aligned bytes, partitioned in place so that every pass below the root streams contiguous
+/// memory (an array of indices into the boxes and centroids would read them at random once a
+/// range's indices are scattered, a DRAM access each on meshes larger than the caches).
+/// Lanes 3 of lo and hi are 0.0f, so box arithmetic on them stays in normal floats; lane 3 of
+/// the centroid holds the id, so centroid arithmetic blends it out first.
+struct alignas(16) PrimRef {
+  float lo[4];
+  float hi[4];
+  float c[3];
+  std::uint32_t id;
+};
+static_assert(sizeof(PrimRef) == 48);
+
+/// The builder's records, in allocate_big's memory (huge pages from 2 MiB on), left
+/// uninitialized: whoever fills them first touches them there, in parallel. Move-only.
+class PrimRefs {
+public:
+  PrimRefs() = default;
+  explicit PrimRefs(std::size_t n)
+      : data_(n ? static_cast<PrimRef*>(allocate_big(n * sizeof(PrimRef), 64)) : nullptr), size_(n) {}
+  PrimRefs(PrimRefs&& o) noexcept : data_(o.data_), size_(o.size_) { o.data_ = nullptr, o.size_ = 0; }
+  PrimRefs& operator=(PrimRefs&& o) noexcept {
+    if (this != &o) {
+      release();
+      data_ = o.data_, size_ = o.size_;
+      o.data_ = nullptr, o.size_ = 0;
+    }
+    return *this;
+  }
+  ~PrimRefs() { release(); }
+  void release() noexcept {
+    free_big(data_, size_ * sizeof(PrimRef));
+    data_ = nullptr, size_ = 0;
+  }
+  std::size_t size() const { return size_; }
+  PrimRef* data() const { return data_; }
+  PrimRef& operator[](std::size_t i) const { return data_[i]; }
+
+private:
+  PrimRef* data_ = nullptr;
+  std::size_t size_ = 0;
+};
+
+/// The same build over records filled by the caller (gather_primitives): record i's id is what
+/// prim_index gives for it, and ties between equal centroids are broken by id, so records with
+/// id i build the tree the overload above builds from their boxes and centroids. The records are
+/// consumed: partitioned in place and freed before the flattened nodes are allocated.
+BinaryBvh build_binned_sah(PrimRefs refs, const BuildOptions& options, unsigned leaf_packing);
+
 /// The most primitives a leaf may hold (BuildOptions::max_leaf_size): four Tri4 blocks.
 inline constexpr unsigned kMaxLeafSize = 16;
 

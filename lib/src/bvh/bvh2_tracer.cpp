@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <stdexcept>
+#include <utility>
 
 namespace quadvis {
 
@@ -120,8 +121,8 @@ std::unique_ptr<Bvh2> Bvh2::build(const Mesh& mesh, const BuildOptions& options)
   const auto start = std::chrono::steady_clock::now();
   auto impl = std::make_unique<Impl>();
   impl->mesh = &mesh;
-  const bvh::Primitives prims = bvh::gather_primitives(mesh);
-  bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options, 1);
+  bvh::Primitives prims = bvh::gather_primitives(mesh);
+  bvh::BinaryBvh binary = bvh::build_binned_sah(std::move(prims.refs), options, 1);
   impl->tris.resize(binary.prim_index.size());
   for (std::size_t i = 0; i < binary.prim_index.size(); ++i) {
     const std::uint32_t id = prims.triangle[binary.prim_index[i]];

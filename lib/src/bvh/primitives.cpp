@@ -1,11 +1,11 @@
 #include "bvh/primitives.hpp"
 
-#include <tbb/blocked_range.h>
 #include <smmintrin.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cstdint>
+#include <vector>
 
 namespace quadvis::bvh {
 namespace {
@@ -21,33 +21,46 @@ __m128 load_point(const Vec3f& p) {
 }  // namespace
 
 Primitives gather_primitives(const Mesh& mesh) {
-  Primitives p;
-  // The area test in parallel, the (cheap, ordered) compaction serially.
+  // Two passes over fixed chunks of the mesh, both in parallel: the area test and each chunk's
+  // count, then (from the counts' prefix sums, so each chunk knows where its primitives go, the
+  // same for any thread count) the records and triangle ids, written once, where the builder
+  // partitions them — no serial compaction, and no array filled first and overwritten after.
+  constexpr std::size_t kChunk = 1u << 14;
   const std::size_t n = mesh.triangles.size();
+  const std::size_t chunks = (n + kChunk - 1) / kChunk;
   std::vector<std::uint8_t> keep(n);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t t = r.begin(); t < r.end(); ++t) keep[t] = !is_degenerate(mesh, t);
+  std::vector<std::size_t> first(chunks + 1, 0);  // first[k]: the primitives before chunk k
+  tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t k) {
+    std::size_t count = 0;
+    for (std::size_t t = k * kChunk; t < std::min(n, (k + 1) * kChunk); ++t) {
+      keep[t] = !is_degenerate(mesh, t);
+      count += keep[t];
+    }
+    first[k + 1] = count;
   });
-  p.triangle.reserve(n);
-  for (std::uint32_t t = 0; t < n; ++t)
-    if (keep[t]) p.triangle.push_back(t);
-  p.boxes.resize(p.triangle.size());
-  p.centroids.resize(p.triangle.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, p.triangle.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      const Triangle& t = mesh.triangles[p.triangle[i]];
-      // Aabb::extend and Aabb::center with the same float operations, three lanes at once.
-      const __m128 a = load_point(mesh.positions[t[0]]), b = load_point(mesh.positions[t[1]]),
-                   c = load_point(mesh.positions[t[2]]);
+  for (std::size_t k = 0; k < chunks; ++k) first[k + 1] += first[k];
+  Primitives p;
+  p.refs = PrimRefs(first[chunks]);
+  p.triangle.resize(first[chunks]);  // written below (BigAllocator leaves integers unwritten)
+  tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t k) {
+    std::size_t i = first[k];
+    for (std::size_t t = k * kChunk; t < std::min(n, (k + 1) * kChunk); ++t) {
+      if (!keep[t]) continue;
+      const Triangle& tri = mesh.triangles[t];
+      // Aabb::extend and Aabb::center with the same float operations, three lanes at once (lane
+      // 3 is 0 in all three points, so in lo, hi and the center too).
+      const __m128 a = load_point(mesh.positions[tri[0]]), b = load_point(mesh.positions[tri[1]]),
+                   c = load_point(mesh.positions[tri[2]]);
       // minps(x, y) is x < y ? x : y, as Aabb::extend(x) on a box at y (the order decides -0 vs +0).
       const __m128 lo = _mm_min_ps(c, _mm_min_ps(b, a)), hi = _mm_max_ps(c, _mm_max_ps(b, a));
       const __m128 center = _mm_mul_ps(_mm_add_ps(lo, hi), _mm_set1_ps(0.5f));
-      alignas(16) float l[4], h[4], m[4];
-      _mm_store_ps(l, lo);
-      _mm_store_ps(h, hi);
-      _mm_store_ps(m, center);
-      p.boxes[i] = {{l[0], l[1], l[2]}, {h[0], h[1], h[2]}};
-      p.centroids[i] = {m[0], m[1], m[2]};
+      PrimRef& r = p.refs[i];
+      _mm_store_ps(r.lo, lo);
+      _mm_store_ps(r.hi, hi);
+      _mm_store_ps(r.c, center);
+      r.id = std::uint32_t(i);
+      p.triangle[i] = std::uint32_t(t);
+      ++i;
     }
   });
   return p;

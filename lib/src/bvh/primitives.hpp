@@ -1,5 +1,5 @@
 #pragma once
-// What both trees are built from: the mesh's non-degenerate triangles as boxes and centroids.
+// What both trees are built from: the mesh's non-degenerate triangles as the builder's records.
 
 #include "bvh/build_binned_sah.hpp"
 
@@ -10,12 +10,13 @@
 namespace quadvis::bvh {
 
 struct Primitives {
-  BigVector<Aabb> boxes;
-  BigVector<Vec3f> centroids;
+  PrimRefs refs;                      ///< record i: triangle[i]'s box and centroid, id i
   BigVector<std::uint32_t> triangle;  ///< primitive → mesh triangle
 };
 
-/// Every triangle of nonzero area (zero-area triangles are never hit, so never stored).
+/// Every triangle of nonzero area (zero-area triangles are never hit, so never stored), in mesh
+/// order, as the builder's records (build_binned_sah(PrimRefs...), which consumes them): written
+/// once, in parallel, where they will be partitioned.
 Primitives gather_primitives(const Mesh& mesh);
 
 /// Shape statistics of a binary tree (node_bytes/triangle_bytes left to the caller).

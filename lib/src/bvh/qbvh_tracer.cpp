@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <stdexcept>
+#include <utility>
 
 namespace quadvis {
 
@@ -99,9 +100,9 @@ std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options,
   (void)bvh::kernels_for(isa);  // a path this CPU cannot run is refused before the work
   auto impl = std::make_unique<Impl>();
   std::size_t triangles = 0;
-  {  // the primitives and the binary tree are freed before the 8-wide nodes are made
-    const bvh::Primitives prims = bvh::gather_primitives(mesh);
-    const bvh::BinaryBvh binary = bvh::build_binned_sah(prims.boxes, prims.centroids, options, 4);
+  {  // the primitives' ids and the binary tree are freed before the 8-wide nodes are made
+    bvh::Primitives prims = bvh::gather_primitives(mesh);
+    const bvh::BinaryBvh binary = bvh::build_binned_sah(std::move(prims.refs), options, 4);  // frees the records
     impl->tree = bvh::collapse_to_wide(binary, mesh.positions, mesh.triangles, prims.triangle);
     triangles = prims.triangle.size();
   }
