@@ -42,9 +42,11 @@ u64 with_overhead(double bytes) { return u64(bytes * 1.10) + (u64(8) << 20); }
 ///   collapse_to_wide:  the tree kept, ≤ 62 (58.5–60 measured: 128-byte nodes, 160-byte blocks of
 ///                      4 triangles; reserved: nodes/3 × 128 + T/3 × 160 ≈ 79), the triangle ids
 /// The peak is the larger of the two phases (with the records: 48 + 4 + 38.4 + 4 = 94.4; after
-/// them: 4 + 4 + 38.4 + 19.2 + 62 = 127.6). Until 2026-12 the primitives were boxes and centroids
-/// (40 B/T) gathered first and copied into the records, and kept till the collapse's end: 40 more
-/// in both phases.
+/// them: 4 + 4 + 38.4 + 19.2 + 62 = 127.6). The arena is freed when build_binned_sah returns,
+/// before the collapse, so the second sum overcounts by its 38.4 (its freed chunks, up to the
+/// mapping cache's 64 MiB, stay resident): a margin kept, as the estimate is an upper bound.
+/// Until 2026-12 the primitives were boxes and centroids (40 B/T) gathered first and copied into
+/// the records, and kept till the collapse's end: 40 more in both phases.
 /// On avx2, the tree then gets its 8-wide nodes (bvh/widen_to_8.cpp), made after the primitives
 /// and the binary tree are freed, so within that peak: 256-byte nodes, about half as many as the
 /// 4-wide ones (16.7–18.4 B/T measured, counted as 20; reserved: one per 4-wide node, 2 × 16.6).
@@ -57,7 +59,8 @@ constexpr double kQbvhBuildResident = std::max(kQbvhRecordsPhase, 4 + 4 + 38.4 +
 constexpr double kQbvhBuildVirtual = std::max(kQbvhRecordsPhase, 4 + 4 + 38.4 + 64 + kQbvhTreeReserved);
 /// The binary BVH (bvh/bvh2_tracer.cpp): the same primitives, leaves of about 2 triangles, so
 /// about 1.1 T nodes; the tree kept is 73–78 B/T (32-byte nodes and its triangle copies). The
-/// records' phase (48 + 4 + 1.1 × 64 + 4) is the smaller one.
+/// records' phase (48 + 4 + 1.1 × 64 + 4) is the smaller one as counted, the arena (1.1 × 64)
+/// counted after it too, as for the quad-BVH.
 constexpr double kBvh2Tree = 80;
 constexpr double kBvh2BuildResident = 4 + 4 + 1.1 * 64 + 1.1 * 32 + kBvh2Tree;
 constexpr double kBvh2BuildVirtual = 4 + 4 + 1.1 * 64 + 2 * 32 + kBvh2Tree;

@@ -123,7 +123,8 @@ LimitedRun run_limited(const std::vector<std::string>& args, const std::filesyst
   return r;
 }
 
-/// 2 × 708² = 1,002,528 triangles, 19 MB: its `ao` needs about 250 MB of address space.
+/// 2 × 708² = 1,002,528 triangles, 19 MB: its `ao` needs about 260 MB of address space (297 MB
+/// with the 8-wide nodes of avx2).
 constexpr std::uint32_t kGrid = 708;
 /// Below that: with one thread quadvis starts at about 90 MB of address space.
 constexpr std::uint64_t kLowAddressSpace = 250'000'000;
@@ -221,9 +222,13 @@ TEST(CliMemoryMeasure, DISABLED_EstimateVersusMeasuredPeak) {
   info_trees.bvh2 = 1;
   info_trees.writes_mesh = false;
   info_trees.diagnoses_mesh = true;
+  // As the commands count them (load_scene, cmd_info.cpp): the 8-wide nodes where the CPU has AVX2.
+  JobTrees ao_trees, build_trees;
+  build_trees.writes_mesh = false;
+  ao_trees.qbvh_wide8 = build_trees.qbvh_wide8 = info_trees.qbvh_wide8 = default_isa() == Isa::avx2 ? 1 : 0;
   const std::vector<Command> commands{
-      {"ao", {}, {"ao", "MESH", "-o", "ao.vtp", "--samples", "1", "--quiet", "--threads", threads}},
-      {"build", {}, {"build", "MESH", "-o", "t.qbvh", "--quiet", "--threads", threads}},
+      {"ao", ao_trees, {"ao", "MESH", "-o", "ao.vtp", "--samples", "1", "--quiet", "--threads", threads}},
+      {"build", build_trees, {"build", "MESH", "-o", "t.qbvh", "--quiet", "--threads", threads}},
       {"info", info_trees, {"info", "MESH", "--threads", threads}}};
   auto run = [&](const Command& c, const std::string& mesh) {
     std::vector<std::string> args = c.args;

@@ -192,7 +192,7 @@ TEST(MemoryEstimate, IsAFewHundredBytesPerTriangleAboveTheMeshAndTheTree) {
     const MeshCounts c = closed_triangles(t);
     const MemoryEstimate e = estimate_job_memory(c);
     const double resident = double(e.resident) / double(t), address = double(e.virtual_bytes) / double(t);
-    EXPECT_GT(resident, 160) << t;
+    EXPECT_GT(resident, 165) << t;
     EXPECT_LT(resident, 300) << t;
     EXPECT_GT(address, 185) << t;
     EXPECT_LT(address, 400) << t;
@@ -201,6 +201,13 @@ TEST(MemoryEstimate, IsAFewHundredBytesPerTriangleAboveTheMeshAndTheTree) {
     EXPECT_GE(e.resident, e.import_resident);
     EXPECT_GE(e.resident, e.build_resident);
     EXPECT_FALSE(e.peak_phase.empty());
+    // `build` (no mesh written, the 8-wide nodes of avx2, as load_scene counts it) added 162, 144
+    // and 129 B per triangle at 0.8, 3.3 and 13.3M triangles; its estimate peaks while building.
+    JobTrees build;
+    build.qbvh_wide8 = 1, build.writes_mesh = false;
+    const MemoryEstimate b = estimate_job_memory(c, build);
+    EXPECT_GT(double(b.resident) / double(t), 165) << t;
+    EXPECT_EQ(b.peak_phase, "building the quad-BVH") << t;
   }
 }
 

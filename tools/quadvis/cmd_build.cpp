@@ -39,7 +39,7 @@ int run_build(const BuildCliOptions& opt) {
   io::check_output_paths({&output, 1}, {&mesh_path, 1});
 
   const ThreadLimit limit(opt.threads);  // the build is parallel
-  const Scene scene = load_scene(opt.mesh);
+  const Scene scene = load_scene(opt.mesh, {}, 0, WritesMesh::no);
   const auto save_start = std::chrono::steady_clock::now();
   save_qbvh(*scene.bvh, output);
   const double save_seconds = seconds_since(save_start);

@@ -108,7 +108,7 @@ void print_row(const std::string& name, const check::Agreement& a) {
 
 int run_check(const CheckOptions& opt) {
   const ThreadLimit limit(opt.threads);
-  const Scene scene = load_scene(opt.mesh, opt.bvh);
+  const Scene scene = load_scene(opt.mesh, opt.bvh, 0, WritesMesh::no);
   const auto oracle_start = std::chrono::steady_clock::now();
   const auto oracle = check::make_cgal_tracer(scene.mesh);
   const double oracle_build_seconds = seconds_since(oracle_start);

@@ -349,7 +349,7 @@ int run_pairs(const LosCliOptions& opt) {
   }
 
   const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
-  const Scene scene = load_scene(opt.mesh, opt.bvh);
+  const Scene scene = load_scene(opt.mesh, opt.bvh, 0, WritesMesh::no);
   LosOptions los;
   los.epsilon = opt.epsilon;
   Progress progress("los", opt.quiet || !dist::root());
@@ -399,7 +399,7 @@ int run_all_pairs(const LosCliOptions& opt) {
   check_traceable(observers, targets, opt);
 
   const ThreadLimit limit(opt.threads);  // before the tree is built: its build is parallel too
-  const Scene scene = load_scene(opt.mesh, opt.bvh);
+  const Scene scene = load_scene(opt.mesh, opt.bvh, 0, WritesMesh::no);
   LosOptions los;
   los.epsilon = opt.epsilon;
   Progress progress("los", opt.quiet || !dist::root());

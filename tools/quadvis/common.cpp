@@ -109,7 +109,8 @@ void precheck_bvh_file(const std::string& bvh_file) {
   if (!bvh_file.empty()) (void)read_qbvh_info(bvh_file);
 }
 
-Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file, std::uint64_t other_bytes) {
+Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file, std::uint64_t other_bytes,
+                 WritesMesh writes_mesh) {
   Scene s;
   const auto t0 = std::chrono::steady_clock::now();
   JobTrees trees;
@@ -117,6 +118,7 @@ Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_
   trees.qbvh_mapped = !bvh_file.empty();
   trees.qbvh_wide8 = default_isa() == Isa::avx2 ? 1 : 0;
   trees.other_bytes = other_bytes;
+  trees.writes_mesh = writes_mesh == WritesMesh::yes;
   precheck_bvh_file(bvh_file);
   s.mesh = read_traceable_mesh(mesh_path, trees);
   s.load_seconds = seconds_since(t0);

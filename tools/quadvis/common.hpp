@@ -102,10 +102,12 @@ struct Scene {
 /// outside the traceable scale), then builds the tree (under mpirun: every rank its own, then
 /// a checkpoint, dist::rank_tree) — or, given `bvh_file` (--bvh), loads it from
 /// that .qbvh (bvh_file.hpp), which throws InputError "<bvh_file>: ..." for a file that is damaged
-/// or built for another mesh. `other_bytes`: what else the command will hold at its peak, for the
-/// memory estimate.
+/// or built for another mesh. `other_bytes`: what else the command will hold at its peak, and
+/// `writes_mesh`: whether it writes its results with the whole mesh (ao, visibility), for the
+/// memory estimate (JobTrees::writes_mesh).
+enum class WritesMesh : bool { no = false, yes = true };
 Scene load_scene(const std::filesystem::path& mesh_path, const std::string& bvh_file = {},
-                 std::uint64_t other_bytes = 0);
+                 std::uint64_t other_bytes = 0, WritesMesh writes_mesh = WritesMesh::yes);
 /// `--bvh FILE` of every command that traces: the tree from `quadvis build` instead of built.
 CLI::Option* add_bvh_option(CLI::App& cmd, std::string& bvh_file);
 /// The JSON fields that say where the tree came from: bvh_file (null when built), bvh_load_seconds.

@@ -44,8 +44,7 @@ struct JobTrees {
   bool cgal = false;           ///< CGAL's AABB_tree (bench)
   unsigned embree = 0;         ///< Embree scenes (bench: its HIGH and its MEDIUM build)
   /// The results are written with the whole mesh (ao, visibility: a .vtp through VTK, which holds
-  /// its own copy). Counted for every command that loads a scene: for los, check, build and render
-  /// it is about as large as the build's peak, so it changes little there.
+  /// its own copy); not for los, check, build, render, info and bench.
   bool writes_mesh = true;
   /// The import fills mesh.diagnostics (info; MeshDiagnosis::full), so its halfedge check's
   /// PolyMesh is alive at the import's peak.

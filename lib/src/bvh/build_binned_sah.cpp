@@ -1,6 +1,5 @@
 #include "bvh/build_binned_sah.hpp"
 
-#include "bvh/primitives.hpp"
 #include "bvh/wide_node.hpp"
 
 #include <quadvis/error.hpp>

@@ -14,6 +14,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <new>
 #include <span>
 #include <vector>
 
@@ -63,8 +64,7 @@ static_assert(sizeof(PrimRef) == 48);
 class PrimRefs {
 public:
   PrimRefs() = default;
-  explicit PrimRefs(std::size_t n)
-      : data_(n ? static_cast<PrimRef*>(allocate_big(n * sizeof(PrimRef), 64)) : nullptr), size_(n) {}
+  explicit PrimRefs(std::size_t n) : data_(n ? allocate(n) : nullptr), size_(n) {}
   PrimRefs(PrimRefs&& o) noexcept : data_(o.data_), size_(o.size_) { o.data_ = nullptr, o.size_ = 0; }
   PrimRefs& operator=(PrimRefs&& o) noexcept {
     if (this != &o) {
@@ -84,14 +84,20 @@ public:
   PrimRef& operator[](std::size_t i) const { return data_[i]; }
 
 private:
+  static PrimRef* allocate(std::size_t n) {
+    if (n > std::size_t(-1) / sizeof(PrimRef)) throw std::bad_array_new_length();
+    return static_cast<PrimRef*>(allocate_big(n * sizeof(PrimRef), 64));
+  }
   PrimRef* data_ = nullptr;
   std::size_t size_ = 0;
 };
 
-/// The same build over records filled by the caller (gather_primitives): record i's id is what
-/// prim_index gives for it, and ties between equal centroids are broken by id, so records with
-/// id i build the tree the overload above builds from their boxes and centroids. The records are
-/// consumed: partitioned in place and freed before the flattened nodes are allocated.
+/// The same build over records filled by the caller (gather_primitives): every record's lanes 3
+/// of lo and hi 0.0f, distinct ids (what prim_index gives for them). The builder's choices depend
+/// on the records' order and, where a median split meets equal centroids, on their ids, so records
+/// in input order with id i build the tree the overload above builds from their boxes and
+/// centroids. The records are consumed: partitioned in place and freed before the flattened nodes
+/// are allocated.
 BinaryBvh build_binned_sah(PrimRefs refs, const BuildOptions& options, unsigned leaf_packing);
 
 /// The most primitives a leaf may hold (BuildOptions::max_leaf_size): four Tri4 blocks.

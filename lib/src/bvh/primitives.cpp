@@ -28,7 +28,7 @@ Primitives gather_primitives(const Mesh& mesh) {
   constexpr std::size_t kChunk = 1u << 14;
   const std::size_t n = mesh.triangles.size();
   const std::size_t chunks = (n + kChunk - 1) / kChunk;
-  std::vector<std::uint8_t> keep(n);
+  BigVector<std::uint8_t> keep(n);  // each flag written by the first pass (not zeroed first)
   std::vector<std::size_t> first(chunks + 1, 0);  // first[k]: the primitives before chunk k
   tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t k) {
     std::size_t count = 0;
