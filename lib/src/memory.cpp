@@ -31,8 +31,8 @@ u64 with_overhead(double bytes) { return u64(bytes * 1.10) + (u64(8) << 20); }
 
 /// The quad-BVH's build (bvh/qbvh_tracer.cpp Qbvh::build), per non-degenerate triangle, with the
 /// binary tree's node count at most 0.6 T (leaves hold up to 4 triangles, 3.7–3.8 on average):
-///   gather_primitives: the builder's 48-byte records and the triangle ids 4 (and, while it runs,
-///                      a flag per mesh triangle, 1)
+///   gather_primitives: the builder's 48-byte records, ids the mesh's triangles (and, while it
+///                      runs, a flag per mesh triangle, 1)
 ///   build_binned_sah:  the records, partitioned in place (freed before flattening), the
 ///                      subtrees' nodes (0.50-0.54 × 32 B, in arena chunks of 0.625 × 32 = 20 B
 ///                      reserved; counted as 0.6 × 64 = 38.4, what the BuildNode tree once took),
@@ -40,13 +40,14 @@ u64 with_overhead(double bytes) { return u64(bytes * 1.10) + (u64(8) << 20); }
 ///                      then the flattened nodes 0.6 × 32 = 19.2 (reserved exactly; the virtual
 ///                      size counts 2 T × 32 = 64, an earlier reservation's, as an upper bound)
 ///   collapse_to_wide:  the tree kept, ≤ 62 (58.5–60 measured: 128-byte nodes, 160-byte blocks of
-///                      4 triangles; reserved: nodes/3 × 128 + T/3 × 160 ≈ 79), the triangle ids
-/// The peak is the larger of the two phases (with the records: 48 + 4 + 38.4 + 4 = 94.4; after
-/// them: 4 + 4 + 38.4 + 19.2 + 62 = 127.6). The arena is freed when build_binned_sah returns,
+///                      4 triangles; reserved: nodes/3 × 128 + T/3 × 160 ≈ 79)
+/// The peak is the larger of the two phases (with the records: 48 + 38.4 + 4 = 90.4; after
+/// them: 4 + 38.4 + 19.2 + 62 = 123.6). The arena is freed when build_binned_sah returns,
 /// before the collapse, so the second sum overcounts by its 38.4 (its freed chunks, up to the
 /// mapping cache's 64 MiB, stay resident): a margin kept, as the estimate is an upper bound.
 /// Until 2026-12 the primitives were boxes and centroids (40 B/T) gathered first and copied into
-/// the records, and kept till the collapse's end: 40 more in both phases.
+/// the records, and kept till the collapse's end with an array of their triangles: 44 more in
+/// both phases.
 /// On avx2, the tree then gets its 8-wide nodes (bvh/widen_to_8.cpp), made after the primitives
 /// and the binary tree are freed, so within that peak: 256-byte nodes, about half as many as the
 /// 4-wide ones (16.7–18.4 B/T measured, counted as 20; reserved: one per 4-wide node, 2 × 16.6).
@@ -54,16 +55,16 @@ u64 with_overhead(double bytes) { return u64(bytes * 1.10) + (u64(8) << 20); }
 /// replacing them costs 20 − 15 = 5); a tree loaded from a file keeps them in the mapping.
 constexpr double kQbvhTree = 62, kQbvhTreeReserved = 79;
 constexpr double kQbvhWide8 = 20, kQbvhWide8Reserved = 34, kQbvhNodes4 = 15;
-constexpr double kQbvhRecordsPhase = 48 + 4 + 38.4 + 4;
-constexpr double kQbvhBuildResident = std::max(kQbvhRecordsPhase, 4 + 4 + 38.4 + 19.2 + kQbvhTree);
-constexpr double kQbvhBuildVirtual = std::max(kQbvhRecordsPhase, 4 + 4 + 38.4 + 64 + kQbvhTreeReserved);
+constexpr double kQbvhRecordsPhase = 48 + 38.4 + 4;
+constexpr double kQbvhBuildResident = std::max(kQbvhRecordsPhase, 4 + 38.4 + 19.2 + kQbvhTree);
+constexpr double kQbvhBuildVirtual = std::max(kQbvhRecordsPhase, 4 + 38.4 + 64 + kQbvhTreeReserved);
 /// The binary BVH (bvh/bvh2_tracer.cpp): the same primitives, leaves of about 2 triangles, so
 /// about 1.1 T nodes; the tree kept is 73–78 B/T (32-byte nodes and its triangle copies). The
-/// records' phase (48 + 4 + 1.1 × 64 + 4) is the smaller one as counted, the arena (1.1 × 64)
+/// records' phase (48 + 1.1 × 64 + 4) is the smaller one as counted, the arena (1.1 × 64)
 /// counted after it too, as for the quad-BVH.
 constexpr double kBvh2Tree = 80;
-constexpr double kBvh2BuildResident = 4 + 4 + 1.1 * 64 + 1.1 * 32 + kBvh2Tree;
-constexpr double kBvh2BuildVirtual = 4 + 4 + 1.1 * 64 + 2 * 32 + kBvh2Tree;
+constexpr double kBvh2BuildResident = 4 + 1.1 * 64 + 1.1 * 32 + kBvh2Tree;
+constexpr double kBvh2BuildVirtual = 4 + 1.1 * 64 + 2 * 32 + kBvh2Tree;
 /// CGAL's AABB_tree over Epick triangles (check/cgal_tracer.cpp), measured by `bench
 /// --backends cgal`: the triangles as doubles (72 B) and the tree's nodes and primitives.
 constexpr double kCgalTree = 200;
@@ -133,11 +134,11 @@ MemoryEstimate estimate_job_memory(const MeshCounts& c, const JobTrees& trees, u
   for (unsigned k = 0; k < trees.bvh2; ++k)
     add(kBvh2Tree * T, kBvh2BuildResident * T, kBvh2Tree * T, kBvh2BuildVirtual * T);
   // Between builds in one process, the builder's freed arrays that stay mapped for the next
-  // (bvh/big_array.hpp): at most kMappingCacheMax, and no more than its temporaries (the records
-  // and triangle ids, prim_index, flattened nodes: 48 + 4 + 4 + 19.2 B/T). The commands that build
+  // (bvh/big_array.hpp): at most kMappingCacheMax, and no more than its temporaries (the records,
+  // prim_index, flattened nodes: 48 + 4 + 19.2 B/T). The commands that build
   // once release them (release_build_memory); the bench builds one tree per kernel path and keeps them.
   if (trees.qbvh_built > 1) {
-    const double cached = std::min(double(bvh::kMappingCacheMax), (48 + 4 + 4 + 19.2) * T);
+    const double cached = std::min(double(bvh::kMappingCacheMax), (48 + 4 + 19.2) * T);
     kept += cached;
     kept_virtual += cached;
   }

@@ -212,7 +212,7 @@ std::size_t expect_valid_tree(const BinaryBvh& b, const test::PrimitiveArrays& p
 
 /// The SAH (BvhStats::sah_cost) of the quad-BVH made from a binary tree: what `quadvis info` prints.
 double wide_sah(const BinaryBvh& b, const Mesh& mesh, const test::PrimitiveArrays& p) {
-  const bvh::WideBvh4 w = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+  const bvh::WideBvh4 w = bvh::collapse_to_wide(test::with_mesh_triangles(b, p), mesh.positions, mesh.triangles);
   return bvh::wide_stats(w.nodes, w.blocks.size(), p.triangle.size()).sah_cost;
 }
 
@@ -617,8 +617,6 @@ TEST(CollapseToWide, RefusesATreeWhosePackingWouldOverrunItsArrays) {
   // refused before anything is packed out of bounds.
   constexpr unsigned kMaxLeafSize = bvh::kMaxLeafSize;
   const Mesh mesh = test::random_soup(kMaxLeafSize + 1, 3);
-  std::vector<std::uint32_t> prim_triangle(mesh.triangles.size());
-  std::iota(prim_triangle.begin(), prim_triangle.end(), 0u);
   const auto tree = [&](std::uint32_t root_right, std::uint32_t left_count) {
     BinaryBvh b;
     b.prim_index.resize(mesh.triangles.size());
@@ -629,11 +627,10 @@ TEST(CollapseToWide, RefusesATreeWhosePackingWouldOverrunItsArrays) {
     b.nodes.push_back({box, left_count, 1});
     return b;
   };
-  EXPECT_NO_THROW(bvh::collapse_to_wide(tree(2, 5), mesh.positions, mesh.triangles, prim_triangle));
-  EXPECT_THROW(bvh::collapse_to_wide(tree(2, kMaxLeafSize + 1), mesh.positions, mesh.triangles, prim_triangle),
-               std::logic_error);
+  EXPECT_NO_THROW(bvh::collapse_to_wide(tree(2, 5), mesh.positions, mesh.triangles));
+  EXPECT_THROW(bvh::collapse_to_wide(tree(2, kMaxLeafSize + 1), mesh.positions, mesh.triangles), std::logic_error);
   // The root's two children both the 5-triangle leaf: 2 + 2 blocks where the tree has 2 + 1.
-  EXPECT_THROW(bvh::collapse_to_wide(tree(1, 5), mesh.positions, mesh.triangles, prim_triangle), std::logic_error);
+  EXPECT_THROW(bvh::collapse_to_wide(tree(1, 5), mesh.positions, mesh.triangles), std::logic_error);
 }
 
 TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOneLane) {
@@ -645,16 +642,16 @@ TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOne
   // computed in parallel.)
   const Mesh mesh = test::random_soup(40'000, 23);
   const test::PrimitiveArrays p = test::primitive_arrays(mesh);
-  const BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {}, 4);
+  const BinaryBvh b = bvh::build_binned_sah(bvh::gather_primitives(mesh), {}, 4);
   ASSERT_GT(b.nodes.size(), std::size_t(1) << 14);
   bvh::WideBvh4 one, many;
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
-    one = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+    one = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles);
   }
   {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 4);
-    many = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+    many = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles);
   }
   ASSERT_EQ(one.nodes.size(), many.nodes.size());
   ASSERT_EQ(one.blocks.size(), many.blocks.size());
@@ -676,15 +673,13 @@ TEST(CollapseToWide, SameNodesAndBlocksForOneAndManyThreadsAndEveryTriangleInOne
 /// A binary tree in the builder's layout (depth first, left child next) with one triangle a
 /// leaf, whose box is the leaf's: a fixture for collapse_to_wide alone.
 struct HandTree {
-  BinaryBvh bvh;
+  BinaryBvh bvh;  ///< prim_index: the mesh's triangles, as collapse_to_wide takes it
   Mesh mesh;
-  std::vector<std::uint32_t> prim_triangle;
 
   std::uint32_t leaf(Vec3f lo, Vec3f hi) {
     const std::uint32_t v = std::uint32_t(mesh.positions.size());
     mesh.positions.insert(mesh.positions.end(), {lo, hi, {lo.x, hi.y, hi.z}});
-    const std::uint32_t prim = std::uint32_t(prim_triangle.size());
-    prim_triangle.push_back(std::uint32_t(mesh.triangles.size()));
+    const std::uint32_t prim = std::uint32_t(mesh.triangles.size());
     mesh.triangles.push_back({v, v + 1, v + 2});
     bvh.prim_index.push_back(prim);
     const std::uint32_t self = std::uint32_t(bvh.nodes.size());
@@ -797,8 +792,8 @@ TEST(CollapseToWide, NoDeeperThanTwoLevelsBelowTheShallowestCollapseOnANestedCha
     std::vector<int> memo(t.bvh.nodes.size(), -1);
     const int fewest = fewest_levels(t.bvh, 0, memo);
     const int greedy = greedy_collapse(t.bvh, 0).first;
-    const bvh::WideBvh4 w = bvh::collapse_to_wide(t.bvh, t.mesh.positions, t.mesh.triangles, t.prim_triangle);
-    const BvhStats s = bvh::wide_stats(w.nodes, w.blocks.size(), t.prim_triangle.size());
+    const bvh::WideBvh4 w = bvh::collapse_to_wide(t.bvh, t.mesh.positions, t.mesh.triangles);
+    const BvhStats s = bvh::wide_stats(w.nodes, w.blocks.size(), t.mesh.triangles.size());
     // By area alone it would go deeper than the limit, and it goes as deep as the limit lets it:
     // exactly two levels below the fewest (which pins the slack and the limit's boundary).
     EXPECT_GT(greedy, fewest + 2);
@@ -824,7 +819,7 @@ TEST(CollapseToWide, TheAreaGreedyChoiceWhereverItStaysWithinTheDepthLimit) {
     const auto [greedy_depth, greedy_nodes] = greedy_collapse(b, 0);
     SCOPED_TRACE("triangles " + std::to_string(p.triangle.size()) + " fewest " + std::to_string(fewest));
     ASSERT_LE(greedy_depth, fewest + 2);
-    const bvh::WideBvh4 w = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+    const bvh::WideBvh4 w = bvh::collapse_to_wide(test::with_mesh_triangles(b, p), mesh.positions, mesh.triangles);
     const BvhStats s = bvh::wide_stats(w.nodes, w.blocks.size(), p.triangle.size());
     EXPECT_EQ(int(s.max_leaf_depth), greedy_depth);
     EXPECT_EQ(w.nodes.size(), greedy_nodes);
@@ -853,7 +848,8 @@ TEST(GatherPrimitives, SkipsZeroAreaTrianglesInEveryChunkAndKeepsMeshOrder) {
   // The records are written in parallel, chunk by chunk of the mesh, each chunk from where the
   // counts before it end: zero-area triangles at the first and last triangle, on both sides of
   // chunk borders, a whole chunk of them and a run across a border must leave every other
-  // triangle once, in mesh order, record i with id i and its triangle's box and centroid.
+  // triangle once, in mesh order, each record with its triangle's index as id and its box and
+  // centroid.
   Mesh mesh = test::random_soup(70'000, 31);
   const std::size_t n = mesh.triangles.size();
   const auto flatten_triangle = [&](std::size_t t) { mesh.triangles[t][2] = mesh.triangles[t][1]; };
@@ -865,16 +861,15 @@ TEST(GatherPrimitives, SkipsZeroAreaTrianglesInEveryChunkAndKeepsMeshOrder) {
   for (std::size_t t = 0; t < n; ++t)
     if (!is_degenerate(mesh, t)) expected.push_back(std::uint32_t(t));
   ASSERT_EQ(expected.size(), n - 5 - 16'384 - 12);
-  const bvh::Primitives p = bvh::gather_primitives(mesh);
-  ASSERT_EQ(p.refs.size(), expected.size());
-  ASSERT_EQ(std::vector<std::uint32_t>(p.triangle.begin(), p.triangle.end()), expected);
-  for (std::size_t i = 0; i < p.refs.size(); ++i) {
-    const bvh::PrimRef& r = p.refs[i];
+  const bvh::PrimRefs refs = bvh::gather_primitives(mesh);
+  ASSERT_EQ(refs.size(), expected.size());
+  for (std::size_t i = 0; i < refs.size(); ++i) {
+    const bvh::PrimRef& r = refs[i];
     Aabb b;
     for (std::uint32_t v : mesh.triangles[expected[i]]) b.extend(mesh.positions[v]);
     const Vec3f c = b.center();
     const float lo[4] = {b.lo.x, b.lo.y, b.lo.z, 0.0f}, hi[4] = {b.hi.x, b.hi.y, b.hi.z, 0.0f}, cen[3] = {c.x, c.y, c.z};
-    ASSERT_EQ(r.id, i);
+    ASSERT_EQ(r.id, expected[i]) << "primitive " << i;
     ASSERT_EQ(std::memcmp(r.lo, lo, sizeof lo), 0) << "primitive " << i;
     ASSERT_EQ(std::memcmp(r.hi, hi, sizeof hi), 0) << "primitive " << i;
     ASSERT_EQ(std::memcmp(r.c, cen, sizeof cen), 0) << "primitive " << i;
@@ -884,8 +879,9 @@ TEST(GatherPrimitives, SkipsZeroAreaTrianglesInEveryChunkAndKeepsMeshOrder) {
 TEST(BinnedSah, TheRecordsBuildTheTreeTheirBoxesAndCentroidsBuild) {
   // Qbvh::build and Bvh2::build hand gather_primitives' records to the builder; the tests build
   // from boxes and centroids. Both entries must make the same tree, bit for bit, at both packings
-  // (and so every test of the one holds for the other): on meshes with coincident centroids (ties
-  // broken by id), zero-area triangles and enough triangles for the parallel top.
+  // (and so every test of the one holds for the other), the records' prim_index naming the mesh's
+  // triangles where the arrays' names positions in them: on meshes with coincident centroids
+  // (ties broken by id), zero-area triangles and enough triangles for the parallel top.
   Mesh degenerate = test::random_soup(30'000, 37);
   for (std::size_t t = 0; t < degenerate.triangles.size(); t += 7) degenerate.triangles[t][2] = degenerate.triangles[t][0];
   const std::vector<Mesh> meshes = {scenes::open_box(90), scenes::floor_with_wall(60), std::move(degenerate)};
@@ -894,12 +890,12 @@ TEST(BinnedSah, TheRecordsBuildTheTreeTheirBoxesAndCentroidsBuild) {
       const test::PrimitiveArrays a = test::primitive_arrays(mesh);
       SCOPED_TRACE(std::to_string(a.triangle.size()) + " triangles, packing " + std::to_string(packing));
       const BinaryBvh from_arrays = bvh::build_binned_sah(a.boxes, a.centroids, {}, packing);
-      const BinaryBvh from_records = bvh::build_binned_sah(bvh::gather_primitives(mesh).refs, {}, packing);
+      const BinaryBvh from_records = bvh::build_binned_sah(bvh::gather_primitives(mesh), {}, packing);
       ASSERT_EQ(from_records.nodes.size(), from_arrays.nodes.size());
       EXPECT_EQ(std::memcmp(from_records.nodes.data(), from_arrays.nodes.data(),
                             from_arrays.nodes.size() * sizeof(BinaryNode)),
                 0);
-      EXPECT_EQ(from_records.prim_index, from_arrays.prim_index);
+      EXPECT_EQ(from_records.prim_index, test::with_mesh_triangles(from_arrays, a).prim_index);
       EXPECT_GT(from_arrays.nodes.size(), 1000u);
     }
 }

@@ -11,7 +11,6 @@
 #include "bvh/widen_to_8.hpp"
 #include "support/brute_force.hpp"
 #include "support/meshes.hpp"
-#include "support/primitive_arrays.hpp"
 #include "support/rays.hpp"
 #include "support/real_meshes.hpp"
 #include "support/run.hpp"
@@ -180,9 +179,8 @@ TEST(WidenTo8, KeepsEveryLeafSlotOfTheQuadBvhOnceWithItsBoxAndUsesFewerNodes) {
   for (const unsigned leaf : {1u, 4u, 16u}) {
     SCOPED_TRACE(leaf);
     const Mesh mesh = test::random_soup(6000, 3);
-    const test::PrimitiveArrays p = test::primitive_arrays(mesh);
-    const bvh::BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, {leaf, 16}, 4);
-    const bvh::WideBvh4 tree = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+    const bvh::BinaryBvh b = bvh::build_binned_sah(bvh::gather_primitives(mesh), {leaf, 16}, 4);
+    const bvh::WideBvh4 tree = bvh::collapse_to_wide(b, mesh.positions, mesh.triangles);
     const bvh::BigVector<WideNode8> w = bvh::widen_to_8(tree.nodes);
 
     std::vector<SlotKey> l4, l8;
@@ -210,9 +208,8 @@ std::string file_bytes(const std::filesystem::path& p) {
 
 /// The quad-BVH of `mesh` as Qbvh::build makes it.
 bvh::WideBvh4 quad_bvh(const Mesh& mesh, const BuildOptions& options = {}) {
-  const test::PrimitiveArrays p = test::primitive_arrays(mesh);
-  const bvh::BinaryBvh b = bvh::build_binned_sah(p.boxes, p.centroids, options, 4);
-  return bvh::collapse_to_wide(b, mesh.positions, mesh.triangles, p.triangle);
+  return bvh::collapse_to_wide(bvh::build_binned_sah(bvh::gather_primitives(mesh), options, 4), mesh.positions,
+                               mesh.triangles);
 }
 
 TEST(WidenTo8, NarrowingGivesTheQuadBvhBackBitForBit) {

@@ -716,11 +716,15 @@ void check_inputs(std::size_t n, const BuildOptions& options, unsigned leaf_pack
   if (options.max_leaf_size < 1 || options.max_leaf_size > kMaxLeafSize)
     throw std::invalid_argument("max_leaf_size must be in 1..16");
   if (options.bins < 2 || options.bins > kMaxBins) throw std::invalid_argument("bins must be in 2..64");
-  if (n >= kLeafBit)
-    throw InputError(std::to_string(n) + " triangles: more than the BVH's index range holds (2^31 - 1)");
+  check_primitive_count(n);
 }
 
 }  // namespace
+
+void check_primitive_count(std::size_t n) {
+  if (n >= kLeafBit)
+    throw InputError(std::to_string(n) + " triangles: more than the BVH's index range holds (2^31 - 1)");
+}
 
 BinaryBvh build_binned_sah(std::span<const Aabb> boxes, std::span<const Vec3f> centroids,
                            const BuildOptions& options, unsigned leaf_packing) {

@@ -93,12 +93,16 @@ private:
 };
 
 /// The same build over records filled by the caller (gather_primitives): every record's lanes 3
-/// of lo and hi 0.0f, distinct ids (what prim_index gives for them). The builder's choices depend
-/// on the records' order and, where a median split meets equal centroids, on their ids, so records
-/// in input order with id i build the tree the overload above builds from their boxes and
-/// centroids. The records are consumed: partitioned in place and freed before the flattened nodes
-/// are allocated.
+/// of lo and hi 0.0f, distinct ids (what prim_index gives for them: gather_primitives' are the
+/// mesh's triangles). The builder's choices depend on the records' order and, where a median
+/// split meets equal centroids, on the order of their ids, so records in input order with ids
+/// increasing build the tree the overload above builds from their boxes and centroids, with
+/// prim_index[k] the id of what it gives as k. The records are consumed: partitioned in place and
+/// freed before the flattened nodes are allocated.
 BinaryBvh build_binned_sah(PrimRefs refs, const BuildOptions& options, unsigned leaf_packing);
+
+/// Throws InputError for n primitives or more than the BVH's indices hold (2^31 - 1).
+void check_primitive_count(std::size_t n);
 
 /// The most primitives a leaf may hold (BuildOptions::max_leaf_size): four Tri4 blocks.
 inline constexpr unsigned kMaxLeafSize = 16;

@@ -121,11 +121,10 @@ std::unique_ptr<Bvh2> Bvh2::build(const Mesh& mesh, const BuildOptions& options)
   const auto start = std::chrono::steady_clock::now();
   auto impl = std::make_unique<Impl>();
   impl->mesh = &mesh;
-  bvh::Primitives prims = bvh::gather_primitives(mesh);
-  bvh::BinaryBvh binary = bvh::build_binned_sah(std::move(prims.refs), options, 1);
+  bvh::BinaryBvh binary = bvh::build_binned_sah(bvh::gather_primitives(mesh), options, 1);
   impl->tris.resize(binary.prim_index.size());
   for (std::size_t i = 0; i < binary.prim_index.size(); ++i) {
-    const std::uint32_t id = prims.triangle[binary.prim_index[i]];
+    const std::uint32_t id = binary.prim_index[i];  // the records' ids: mesh triangles
     const Triangle& t = mesh.triangles[id];
     impl->tris[i] = {mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]], id};
   }

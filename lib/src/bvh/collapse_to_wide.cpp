@@ -65,7 +65,6 @@ struct Collapser {
   const BinaryBvh& bvh;
   std::span<const Vec3f> positions;
   std::span<const Triangle> triangles;
-  std::span<const std::uint32_t> prim_triangle;
   WideBvh4& out;
 
   /// Leaves in the order their blocks were numbered: (binary node, first block); reserved for
@@ -112,8 +111,9 @@ struct Collapser {
 
   /// Packs the blocks of `count` leaves (at most kPackBatch, numbered one after another, so
   /// their blocks are too) in two passes: every slot's triangle first, then the triangles'
-  /// corners. A slot's triangle is three dependent loads away (the leaf, prim_index,
-  /// prim_triangle) and its corners two more (the triangle, the positions), most of them cache
+  /// corners. A slot's triangle is two dependent loads away (the leaf, prim_index: the records'
+  /// ids are the mesh's triangles; a third, through a primitive → triangle array, cost 2-3% of
+  /// the whole build) and its corners two more (the triangle, the positions), most of them cache
   /// misses (the packing is 2.5 ms of the dining room's collapse on one thread, the walk 1.3).
   /// Alone on one thread the two passes are no faster than one; on the other thread beside the
   /// walk they are: the walk and the packing together 2.5-2.7 ms with one pass, 1.9-2.0 with two
@@ -127,7 +127,7 @@ struct Collapser {
         for (std::uint32_t lane = 0; lane < 4; ++lane) {
           // Unused lanes repeat the block's first triangle (see Tri4).
           const std::uint32_t slot = k + (k + lane < leaf.count ? lane : 0);
-          tri[slots++] = prim_triangle[bvh.prim_index[leaf.index + slot]];
+          tri[slots++] = bvh.prim_index[leaf.index + slot];
         }
     }
     Tri4* blocks = out.blocks.data() + leaf_list[0].second;
@@ -206,12 +206,11 @@ struct Collapser {
 
 }  // namespace
 
-WideBvh4 collapse_to_wide(const BinaryBvh& bvh, std::span<const Vec3f> positions,
-                          std::span<const Triangle> triangles, std::span<const std::uint32_t> prim_triangle) {
+WideBvh4 collapse_to_wide(const BinaryBvh& bvh, std::span<const Vec3f> positions, std::span<const Triangle> triangles) {
   WideBvh4 out;
   if (bvh.nodes.empty()) return out;
   out.nodes.reserve(bvh.nodes.size() / 3 + 1);
-  Collapser c{bvh, positions, triangles, prim_triangle, out, {}, 0, {}, 0, {}, 0};
+  Collapser c{bvh, positions, triangles, out, {}, 0, {}, 0, {}, 0};
   c.leaves.reserve(bvh.nodes.size() / 2 + 1);  // a binary tree of N nodes has (N + 1) / 2 leaves
   c.shallow.resize(bvh.nodes.size());
   out.blocks.resize(compute_shallow(bvh, 0, bvh.nodes.size(), c.shallow.data()));

@@ -27,8 +27,7 @@ struct WideBvh4 {
 /// visited per ray within -1.1% to +0.7% of before on the AO and LOS rays of ten meshes (the
 /// five scanned meshes' trees unchanged: the limit binds only in thin deep subtrees).
 /// Leaves of the binary tree become leaf slots with their triangles packed 4 to a block.
-/// `prim_triangle[p]` is the mesh triangle of builder primitive p.
-WideBvh4 collapse_to_wide(const BinaryBvh& bvh, std::span<const Vec3f> positions,
-                          std::span<const Triangle> triangles, std::span<const std::uint32_t> prim_triangle);
+/// The tree's prim_index names mesh triangles (as gather_primitives' records make it).
+WideBvh4 collapse_to_wide(const BinaryBvh& bvh, std::span<const Vec3f> positions, std::span<const Triangle> triangles);
 
 }  // namespace quadvis::bvh

@@ -20,13 +20,14 @@ __m128 load_point(const Vec3f& p) {
 
 }  // namespace
 
-Primitives gather_primitives(const Mesh& mesh) {
+PrimRefs gather_primitives(const Mesh& mesh) {
   // Two passes over fixed chunks of the mesh, both in parallel: the area test and each chunk's
   // count, then (from the counts' prefix sums, so each chunk knows where its primitives go, the
-  // same for any thread count) the records and triangle ids, written once, where the builder
-  // partitions them — no serial compaction, and no array filled first and overwritten after.
+  // same for any thread count) the records, written once, where the builder partitions them —
+  // no serial compaction, and no array filled first and overwritten after.
   constexpr std::size_t kChunk = 1u << 14;
   const std::size_t n = mesh.triangles.size();
+  check_primitive_count(n);  // so every triangle's index fits a record's id
   const std::size_t chunks = (n + kChunk - 1) / kChunk;
   BigVector<std::uint8_t> keep(n);  // each flag written by the first pass (not zeroed first)
   std::vector<std::size_t> first(chunks + 1, 0);  // first[k]: the primitives before chunk k
@@ -39,9 +40,7 @@ Primitives gather_primitives(const Mesh& mesh) {
     first[k + 1] = count;
   });
   for (std::size_t k = 0; k < chunks; ++k) first[k + 1] += first[k];
-  Primitives p;
-  p.refs = PrimRefs(first[chunks]);
-  p.triangle.resize(first[chunks]);  // written below (BigAllocator leaves integers unwritten)
+  PrimRefs refs(first[chunks]);
   tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t k) {
     std::size_t i = first[k];
     for (std::size_t t = k * kChunk; t < std::min(n, (k + 1) * kChunk); ++t) {
@@ -54,16 +53,14 @@ Primitives gather_primitives(const Mesh& mesh) {
       // minps(x, y) is x < y ? x : y, as Aabb::extend(x) on a box at y (the order decides -0 vs +0).
       const __m128 lo = _mm_min_ps(c, _mm_min_ps(b, a)), hi = _mm_max_ps(c, _mm_max_ps(b, a));
       const __m128 center = _mm_mul_ps(_mm_add_ps(lo, hi), _mm_set1_ps(0.5f));
-      PrimRef& r = p.refs[i];
+      PrimRef& r = refs[i++];
       _mm_store_ps(r.lo, lo);
       _mm_store_ps(r.hi, hi);
       _mm_store_ps(r.c, center);
-      r.id = std::uint32_t(i);
-      p.triangle[i] = std::uint32_t(t);
-      ++i;
+      r.id = std::uint32_t(t);
     }
   });
-  return p;
+  return refs;
 }
 
 BvhStats binary_stats(const BinaryBvh& bvh) {

@@ -9,15 +9,11 @@
 
 namespace quadvis::bvh {
 
-struct Primitives {
-  PrimRefs refs;                      ///< record i: triangle[i]'s box and centroid, id i
-  BigVector<std::uint32_t> triangle;  ///< primitive → mesh triangle
-};
-
 /// Every triangle of nonzero area (zero-area triangles are never hit, so never stored), in mesh
-/// order, as the builder's records (build_binned_sah(PrimRefs...), which consumes them): written
-/// once, in parallel, where they will be partitioned.
-Primitives gather_primitives(const Mesh& mesh);
+/// order, as the builder's records (build_binned_sah(PrimRefs...), which consumes them), each with
+/// its triangle's index as its id — so the tree's prim_index names mesh triangles: written once,
+/// in parallel, where they will be partitioned.
+PrimRefs gather_primitives(const Mesh& mesh);
 
 /// Shape statistics of a binary tree (node_bytes/triangle_bytes left to the caller).
 BvhStats binary_stats(const BinaryBvh& bvh);

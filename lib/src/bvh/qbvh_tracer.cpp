@@ -100,11 +100,10 @@ std::unique_ptr<Qbvh> Qbvh::build(const Mesh& mesh, const BuildOptions& options,
   (void)bvh::kernels_for(isa);  // a path this CPU cannot run is refused before the work
   auto impl = std::make_unique<Impl>();
   std::size_t triangles = 0;
-  {  // the primitives' ids and the binary tree are freed before the 8-wide nodes are made
-    bvh::Primitives prims = bvh::gather_primitives(mesh);
-    const bvh::BinaryBvh binary = bvh::build_binned_sah(std::move(prims.refs), options, 4);  // frees the records
-    impl->tree = bvh::collapse_to_wide(binary, mesh.positions, mesh.triangles, prims.triangle);
-    triangles = prims.triangle.size();
+  {  // the binary tree is freed before the 8-wide nodes are made
+    const bvh::BinaryBvh binary = bvh::build_binned_sah(bvh::gather_primitives(mesh), options, 4);  // frees the records
+    impl->tree = bvh::collapse_to_wide(binary, mesh.positions, mesh.triangles);
+    triangles = binary.prim_index.size();
   }
   impl->mesh_triangles = mesh.triangles.data();
   impl->mesh_triangle_count = mesh.triangles.size();
