@@ -184,8 +184,8 @@ TEST(MemoryEstimate, GrowsWithEveryCountAndEveryTree) {
 }
 
 TEST(MemoryEstimate, IsAFewHundredBytesPerTriangleAboveTheMeshAndTheTree) {
-  // Measured peaks (README, "Memory"): 143-159 B per triangle resident for `ao` on closed triangle
-  // meshes of 0.8-13.3M triangles (above what the process held before), 154-182 B of address space
+  // Measured peaks (README, "Memory"): 143-155 B per triangle resident for `ao` on closed triangle
+  // meshes of 0.8-13.3M triangles (above what the process held before), 149-178 B of address space
   // (VmData). (Below a million triangles the estimate's constant allowance, 8 MiB, weighs more.)
   // The estimate must be above them, and not absurdly.
   for (const std::uint64_t t : {1'000'000ull, 3'328'000ull, 13'312'000ull}) {
@@ -201,8 +201,8 @@ TEST(MemoryEstimate, IsAFewHundredBytesPerTriangleAboveTheMeshAndTheTree) {
     EXPECT_GE(e.resident, e.import_resident);
     EXPECT_GE(e.resident, e.build_resident);
     EXPECT_FALSE(e.peak_phase.empty());
-    // `build` (no mesh written, the 8-wide nodes of avx2, as load_scene counts it) added 162, 144
-    // and 129 B per triangle at 0.8, 3.3 and 13.3M triangles; its estimate peaks while building.
+    // `build` (no mesh written, the 8-wide nodes of avx2, as load_scene counts it) added 157, 140
+    // and 125 B per triangle at 0.8, 3.3 and 13.3M triangles; its estimate peaks while building.
     JobTrees build;
     build.qbvh_wide8 = 1, build.writes_mesh = false;
     const MemoryEstimate b = estimate_job_memory(c, build);
