@@ -32,7 +32,9 @@ static_assert(sizeof(BinaryNode) == 32);
 
 struct BinaryBvh {
   BigVector<BinaryNode> nodes;             ///< depth-first order; nodes[0] is the root
-  BigVector<std::uint32_t> prim_index;     ///< leaf order → input primitive
+  /// Leaf order → input primitive: its index in the boxes and centroids, or its record's id (from
+  /// gather_primitives: the mesh's triangle).
+  BigVector<std::uint32_t> prim_index;
   std::size_t scratch_bytes = 0;           ///< the arena the subtrees were built in (freed), for tests
 };
 

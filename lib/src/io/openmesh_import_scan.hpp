@@ -50,7 +50,8 @@ struct FileScan {
 /// OpenMesh's handles are int: more than this many vertices cannot be addressed.
 constexpr std::uint64_t kMaxVertices = 0x7fffffff;
 /// The quad-BVH's child references keep a leaf flag in their top bit (bvh/wide_node.hpp,
-/// kLeafBit) and the builder refuses 2^31 primitives or more; triangle ids are 32-bit with
+/// kLeafBit) and the builder refuses 2^31 triangles or more (bvh/build_binned_sah.hpp
+/// check_primitive_count, which gather_primitives applies to the mesh's); triangle ids are 32-bit with
 /// kInvalid reserved. So a mesh may have at most 2^31 - 1 triangles after triangulation.
 constexpr std::uint64_t kMaxTriangles = 0x7fffffff;
 /// Mesh::polygon_offsets are 32-bit: the polygons' corners together must fit.
